@@ -1,0 +1,83 @@
+"""The ``fomuav`` command line: one subcommand per module, loaded lazily.
+
+Each subcommand lives in its own module that provides ``add_arguments(parser)``
+and ``main(args) -> int``; this file only lists them. Exit codes: 0 success,
+1 a run that failed (message names what failed), 2 bad input (argparse errors,
+bad scenario files), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .errors import ConfigError, FomuavError
+
+# name -> (module, one-line help). Modules are imported only when used, so a
+# slow import (fmpy, zenoh) never delays `fomuav --version`.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("fomuav_link._cli_sim", "run the in-process reference simulator"),
+    "compare": ("fomuav_link._cli_compare", "run every controller on one scenario and tabulate"),
+    "sitl": ("sitl.cli", "run SITL vehicles that speak MAVLink 2"),
+    "fmu": ("fmu.cli", "build or inspect the plant FMU"),
+    "controller": ("controllers.follower_cli", "run one follower controller process"),
+    "leader": ("controllers.leader_cli", "run one leader process"),
+    "run": ("fomuav_link._cli_run", "run the distributed co-simulation (main job)"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fomuav",
+        description="Fractional-order UAV swarm containment: SITL, MAVLink, zenoh and FMU co-simulation.",
+    )
+    parser.add_argument("--version", action="version", version=f"fomuav-link {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module_name)
+        if name in _wanted(sys.argv):
+            _load(module_name).add_arguments(p)
+    return parser
+
+
+def _wanted(argv: list[str]) -> set[str]:
+    # Only the chosen subcommand's module is imported to add its arguments.
+    return {a for a in argv[1:] if a in SUBCOMMANDS}
+
+
+def _load(module_name: str):
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name:
+            raise SystemExit(f"fomuav: subcommand module {module_name} is not available in this build")
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    if argv is not None:
+        sys.argv = [sys.argv[0], *argv]
+    parser = build_parser()
+    args = parser.parse_args()
+    if not getattr(args, "_module", None):
+        parser.print_help()
+        return 2
+    module = _load(args._module)
+    try:
+        return int(module.main(args) or 0)
+    except ConfigError as exc:
+        print(f"fomuav {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except FomuavError as exc:
+        print(f"fomuav {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"fomuav {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Transports: the MAVLink wire (frames, rounding), the state bus (in-memory and zenoh)."""
