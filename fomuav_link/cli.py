@@ -24,7 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "fmu": ("fmu.cli", "build or inspect the plant FMU"),
     "controller": ("controllers.follower_cli", "run one follower controller process"),
     "leader": ("controllers.leader_cli", "run one leader process"),
-    "run": ("fomuav_link._cli_run", "run the distributed co-simulation (main job)"),
+    "run": ("controllers.run_cli", "run the distributed co-simulation (main job)"),
 }
 
 
