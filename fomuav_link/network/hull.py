@@ -1,0 +1,135 @@
+"""Euclidean distance from points to the convex hull of a few vertices, degenerate hulls included.
+
+The leaders' hull in the examples is a planar polygon (z = 2) that can collapse to a segment
+(Example 1 whenever ``cos`` or ``sin`` of its angle is zero) or is a segment through the origin
+(Example 2). :func:`hull_distance` finds the hull's affine dimension from the singular values of
+the centred vertices and uses an exact projection in each case:
+
+- dimension 0 (one point): the distance to it;
+- dimension 1 (a segment): project on the line, clamp to the segment's ends;
+- dimension 2 (a planar polygon): split into the out-of-plane offset and the in-plane distance to
+  the 2-D hull (0 inside; outside, the nearest of its edges), ``d = hypot(offset, in-plane)``;
+- dimension 3 (a polytope): 0 inside (all facet inequalities hold); outside, the nearest of the
+  hull's edges and of the facets whose plane projection of the point falls inside the facet.
+
+A singular value below ``rtol * extent`` counts as zero (``extent`` the vertices' largest
+distance from their centroid, ``rtol = 1e-12`` by default), so a hull flatter than that is treated
+as the lower-dimensional one; the error this makes is below ``rtol * extent * sqrt(m)``.
+The hulls come from scipy's Qhull (:class:`scipy.spatial.ConvexHull`); the distances are closed-
+form and vectorised over points, edges and facets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from ..errors import ConfigError
+
+__all__ = ["hull_distance", "hull_dimension"]
+
+
+def _as_rows(a, name: str) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 1:
+        raise ConfigError(f"{name}: must have shape (m, 3) with m >= 1, got {np.shape(a)}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name}: must be finite")
+    return arr
+
+
+def _frame(vertices: np.ndarray, rtol: float) -> tuple[np.ndarray, int, np.ndarray]:
+    """Centroid (3,), affine dimension, orthonormal rows (3, 3) ordered by decreasing spread."""
+    c = vertices.mean(axis=0)
+    vc = vertices - c
+    extent = float(np.sqrt((vc * vc).sum(axis=1)).max())
+    if extent == 0.0:
+        return c, 0, np.eye(3)
+    _, s, vt = np.linalg.svd(vc, full_matrices=True)
+    dim = int(np.sum(s > rtol * extent))
+    return c, dim, vt
+
+
+def hull_dimension(vertices, rtol: float = 1e-12) -> int:
+    """Affine dimension (0..3) of the convex hull of ``vertices`` (m, 3), as :func:`hull_distance` sees it."""
+    return _frame(_as_rows(vertices, "vertices"), rtol)[1]
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (n, e) from points p (n, d) to segments a -> b (e, d)."""
+    ab = b - a  # (e, d)
+    ap = p[:, None, :] - a[None, :, :]  # (n, e, d)
+    den = (ab * ab).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(den > 0, (ap * ab).sum(axis=2) / den, 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    r = ap - s[..., None] * ab
+    return np.sqrt((r * r).sum(axis=2))
+
+
+def _edges(simplices: np.ndarray) -> np.ndarray:
+    """Unique undirected edges (e, 2) of triangles or segments (k, 2 or 3)."""
+    k = simplices.shape[1]
+    pairs = np.concatenate([simplices[:, [i, (i + 1) % k]] for i in range(k if k > 2 else 1)])
+    return np.unique(np.sort(pairs, axis=1), axis=0)
+
+
+def _polygon_distance(p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """In-plane distances (n,) from points p2 (n, 2) to the convex hull of q2 (m, 2), full-dimensional."""
+    hull = ConvexHull(q2)
+    inside = (p2 @ hull.equations[:, :2].T + hull.equations[:, 2]).max(axis=1) <= 0.0
+    e = _edges(hull.simplices)
+    d = _segment_distance(p2, q2[e[:, 0]], q2[e[:, 1]]).min(axis=1)
+    return np.where(inside, 0.0, d)
+
+
+def _polytope_distance(p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Distances (n,) from points p (n, 3) to a full-dimensional hull of v (m, 3)."""
+    hull = ConvexHull(v)
+    eq = hull.equations  # (f, 4), unit outward normals
+    signed = p @ eq[:, :3].T + eq[:, 3]  # (n, f)
+    inside = signed.max(axis=1) <= 0.0
+    e = _edges(hull.simplices)
+    d = _segment_distance(p, v[e[:, 0]], v[e[:, 1]]).min(axis=1)
+    # facets: the projection onto the facet's plane inside the triangle -> |signed distance|
+    tri = v[hull.simplices]  # (f, 3, 3)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    proj = p[:, None, :] - signed[..., None] * eq[None, :, :3]  # (n, f, 3)
+    n_tri = np.cross(b - a, c - a)  # the triangle's own orientation (Qhull's order may differ)
+    inside_tri = np.ones(signed.shape, dtype=bool)
+    for x0, x1 in ((a, b), (b, c), (c, a)):
+        cr = np.cross((x1 - x0)[None], proj - x0[None])
+        inside_tri &= (cr * n_tri[None]).sum(axis=2) >= 0.0
+    facet = np.where(inside_tri & (signed > 0), signed, np.inf).min(axis=1)
+    return np.where(inside, 0.0, np.minimum(d, facet))
+
+
+def hull_distance(points, vertices, rtol: float = 1e-12) -> np.ndarray:
+    """Euclidean distance (n,) m from each of ``points`` (n, 3) to the convex hull of ``vertices``
+    (m, 3) (0 inside or on it). Handles hulls that are a point, a segment, a planar polygon or a
+    3-D polytope; ``rtol`` is the relative flatness below which a dimension is dropped."""
+    p = _as_rows(points, "points")
+    v = _as_rows(vertices, "vertices")
+    c, dim, vt = _frame(v, rtol)
+    pc, vc = p - c, v - c
+    while True:
+        try:
+            return _distance_in_dim(p, v, pc, vc, dim, vt)
+        except QhullError:  # flatter than Qhull accepts: within its precision of the lower dimension
+            dim -= 1
+
+
+def _distance_in_dim(p, v, pc, vc, dim: int, vt: np.ndarray) -> np.ndarray:
+    if dim == 3:
+        return _polytope_distance(p, v)
+    if dim == 0:
+        return np.sqrt((pc * pc).sum(axis=1))
+    if dim == 1:
+        u = vt[0]
+        tv = vc @ u
+        a, b = tv.min() * u, tv.max() * u
+        return _segment_distance(pc, a[None], b[None])[:, 0]
+    basis, nrm = vt[:2], vt[2]
+    return np.hypot(pc @ nrm, _polygon_distance(pc @ basis.T, vc @ basis.T))
