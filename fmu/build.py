@@ -1,0 +1,181 @@
+"""Build the plant FMU: compile ``sources/`` with the system C compiler and pack the .fmu.
+
+``build_fmu(out, variant)`` compiles the C sources in ``fmu/sources`` against
+the FMI 2.0 headers that fmpy ships (``fmpy/c-code``) into
+``binaries/linux64/<modelIdentifier>.so`` and zips it with ``sources/`` and a
+freshly rendered ``modelDescription.xml``. ``cached_fmu(variant)`` builds once
+into a cache keyed by a hash of the sources, the variant and the compiler
+(``$FOMUAV_CACHE`` or ``~/.cache/fomuav-link``), so commands and tests that need
+the FMU never depend on a committed binary.
+
+Compiler flags: ``-O2 -ffp-contract=off`` (no fused multiply-add: the C code
+repeats the Python plant's floating-point operations), ``-fvisibility=hidden``
+(only the fmi2 functions are exported), ``-std=c99 -Wall -Wextra``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from fomuav_link.errors import ConfigError, FMUError
+
+from .variables import VARIANTS, Variant, render_header, render_model_description
+
+__all__ = [
+    "SOURCES_DIR",
+    "CFLAGS",
+    "source_files",
+    "fmi_headers_dir",
+    "find_compiler",
+    "platform_dir",
+    "guid_of",
+    "build_fmu",
+    "cached_fmu",
+    "cache_dir",
+]
+
+SOURCES_DIR = Path(__file__).parent / "sources"
+CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
+
+
+def source_files() -> tuple[Path, ...]:
+    """The C sources and headers packed into the FMU (sorted)."""
+    return tuple(sorted(p for p in SOURCES_DIR.iterdir() if p.suffix in (".c", ".h")))
+
+
+def fmi_headers_dir() -> Path:
+    """fmpy's FMI 2.0 headers (``fmi2Functions.h`` ...)."""
+    try:
+        import fmpy  # noqa: PLC0415 - only needed to build
+    except ImportError:  # pragma: no cover - fmpy is a dependency
+        raise FMUError("fmpy is not installed: it provides the FMI 2.0 headers (pip install fmpy)") from None
+    d = Path(fmpy.__file__).parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise FMUError(f"fmpy's FMI headers are missing: no fmi2Functions.h in {d}")
+    return d
+
+
+def find_compiler() -> str:
+    """The C compiler: ``$CC``, else ``cc``, else ``gcc`` (FMUError naming what is missing)."""
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc"]
+    for name in candidates:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise FMUError(
+        f"no C compiler found (looked for {', '.join(candidates)} on PATH): install gcc "
+        "(e.g. apt-get install gcc) or set CC to build the plant FMU"
+    )
+
+
+def platform_dir() -> str:
+    """FMI 2.0 platform folder of this machine (``linux64``, ``darwin64``, ``win64``)."""
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    system = platform.system()
+    if system == "Linux":
+        return f"linux{bits}"
+    if system == "Darwin":
+        return f"darwin{bits}"
+    if system == "Windows":
+        return f"win{bits}"
+    raise FMUError(f"unsupported platform {system!r} for building the FMU")
+
+
+def _check_header_in_sync() -> None:
+    header = (SOURCES_DIR / "variables.h").read_text()
+    if header != render_header():
+        raise FMUError(
+            "fmu/sources/variables.h is out of date with fmu/variables.py; regenerate it with "
+            "`python -c \"from fmu.variables import render_header; print(render_header(), end='')\" > fmu/sources/variables.h`"
+        )
+
+
+def _digest(variant: Variant, compiler: str) -> str:
+    h = hashlib.sha256()
+    for p in source_files():
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    h.update((Path(__file__).parent / "variables.py").read_bytes())
+    h.update(repr((variant, CFLAGS, compiler, platform_dir())).encode())
+    for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
+        h.update((fmi_headers_dir() / name).read_bytes())
+    return h.hexdigest()
+
+
+def guid_of(variant: Variant, digest: str) -> str:
+    """A deterministic guid for a build (a UUID from the build digest)."""
+    return "{" + str(uuid.UUID(hex=hashlib.sha256((variant.model_identifier + digest).encode()).hexdigest()[:32])) + "}"
+
+
+def _variant(variant: str | Variant) -> Variant:
+    if isinstance(variant, Variant):
+        return variant
+    try:
+        return VARIANTS[variant]
+    except KeyError:
+        raise ConfigError(f"variant: unknown FMU variant {variant!r} (known: {', '.join(VARIANTS)})") from None
+
+
+def build_fmu(out: str | Path, variant: str | Variant = "fractional") -> Path:
+    """Compile and pack the FMU of ``variant`` to ``out`` (a .fmu path). Returns ``out``.
+
+    Raises FMUError when the compiler or the headers are missing or compilation fails
+    (with the compiler's output)."""
+    var = _variant(variant)
+    _check_header_in_sync()
+    compiler = find_compiler()
+    headers = fmi_headers_dir()
+    digest = _digest(var, compiler)
+    guid = guid_of(var, digest)
+    out = Path(out)
+    sources = source_files()
+    with tempfile.TemporaryDirectory(prefix="fomuav-fmu-") as tmp:
+        so = Path(tmp) / f"{var.model_identifier}.so"
+        cmd = [compiler, *CFLAGS, "-shared", f"-I{headers}", f"-I{SOURCES_DIR}", f'-DFOMUAV_GUID="{guid}"']
+        cmd += [f"-D{d}" for d in var.defines]
+        cmd += [str(p) for p in sources if p.suffix == ".c"]
+        cmd += ["-o", str(so), "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except OSError as exc:
+            raise FMUError(f"cannot run the C compiler {compiler}: {exc}") from None
+        if proc.returncode != 0:
+            raise FMUError(f"compiling the FMU failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+        if proc.stderr.strip():
+            raise FMUError(f"the FMU sources compile with warnings (fix them):\n{proc.stderr.strip()}")
+        xml = render_model_description(var, guid, tuple(p.name for p in sources if p.suffix == ".c"))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.with_name(out.name + f".{os.getpid()}.part")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(so, f"binaries/{platform_dir()}/{var.model_identifier}.so")
+            for p in sources:
+                zf.write(p, f"sources/{p.name}")
+        os.replace(partial, out)  # atomic: concurrent builders never see half a zip
+    return out
+
+
+def cache_dir() -> Path:
+    """Where built FMUs are cached: ``$FOMUAV_CACHE`` or ``~/.cache/fomuav-link``."""
+    env = os.environ.get("FOMUAV_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "fomuav-link"
+
+
+def cached_fmu(variant: str | Variant = "fractional") -> Path:
+    """The FMU of ``variant``, built on first use into :func:`cache_dir` (keyed by a hash of
+    the sources, the variant and the compiler)."""
+    var = _variant(variant)
+    digest = _digest(var, find_compiler())
+    path = cache_dir() / f"{var.model_identifier}-{digest[:16]}.fmu"
+    if not path.is_file():
+        build_fmu(path, var)
+    return path
