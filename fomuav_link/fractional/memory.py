@@ -1,0 +1,288 @@
+"""History backends: how a fractional operator sums over its past.
+
+Every operator of this package reduces its memory to one discrete
+convolution over *records* (one record per step, with ``C`` channels, each an
+array of the operator's sample shape)::
+
+    lagged(n) = sum_{m=1}^{n} sum_{c=0}^{C-1} W_c[m] * r_c[n-m]
+
+``lagged`` is evaluated *before* the next record ``r[n]`` is committed: the
+newest committed record has lag 1, and the caller adds its own lag-0 term
+``sum_c W_c[0] * r_c[n]``. Three backends compute it:
+
+``full``   exact sum over the whole history (cost and memory grow with n).
+``soe``    (default) lags ``1 <= m < n_near`` exact; lags ``m >= n_near``
+           through ``L`` exponential modes, ``W_c[m] ~ sum_l C[c,l]
+           exp(-z_l m)``, updated recursively (cost flat in n).
+``short``  only the last ``window`` lags (a :class:`ShortMemory`). BIASED,
+           not merely less accurate: SPEC section 7 measured, for
+           ``D^0.9 y = -y`` with a 5 s window, an error of 2.1e-2 at every step
+           size and ``y(60)`` 9x too large. Never a default; ask for it by name.
+
+The ``soe`` backend, exactly (this is the C contract; ``Wn[c][p] = W_c[p]``
+near weights, ``E[l] = exp(-z_l)``, ``F[c][l] = C[c][l] * exp(-z_l*n_near)``)::
+
+    state:  buf[c][p], p = 0 .. n_near-2   record with next lag p+1 (zeros at start)
+            H[l],      l = 0 .. L-1        modes, next lags >= n_near (zeros at start)
+    lagged: NEAR = 0; for p = 0 .. n_near-2:  T = 0; for c: T = T + Wn[c][p+1]*buf[c][p];
+                                              NEAR = NEAR + T
+            FAR  = 0; for l = 0 .. L-1: FAR = FAR + H[l]
+            lagged = NEAR + FAR
+    commit(r):  out = buf[.][n_near-2]   (or r itself when n_near == 1)
+                for l: X = 0; for c: X = X + F[c][l]*out[c];  H[l] = E[l]*H[l] + X
+                shift buf one place towards larger p; buf[.][0] = r
+
+(each ``T``/``X`` starts as ``0 +`` its first product, i.e. equals it).
+Every operation is elementwise over the sample shape; sums run along the last
+(contiguous) axis sequentially (``cumsum``), so a row computed in a batch is
+bit-identical to the same row computed alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Union
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = [
+    "ShortMemory",
+    "MemorySpec",
+    "resolve_memory",
+    "History",
+    "FullHistory",
+    "SOEHistory",
+    "short_history",
+]
+
+
+@dataclass(frozen=True)
+class ShortMemory:
+    """Short (windowed) memory: keep only lags ``m * dt < window_s``.
+
+    BIASED: the discarded tail of a fractional kernel is not small. SPEC
+    section 7: ``D^0.9 y = -y`` with ``window_s = 5`` is off by 2.1e-2 at every
+    step size and ``y(60)`` is 9x too large. Exists for comparisons only.
+
+    Fields:
+        window_s: window length (s), > 0; ``max(1, round(window_s/dt))`` lags.
+    """
+
+    window_s: float
+
+    def __post_init__(self) -> None:
+        w = self.window_s
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+            raise ConfigError(f"ShortMemory.window_s must be a finite number > 0 s, got {w!r}")
+
+    def steps(self, dt: float) -> int:
+        """Number of lags kept at step ``dt``."""
+        return max(1, int(round(self.window_s / dt)))
+
+
+MemorySpec = Union[str, ShortMemory]
+"""``"full"``, ``"soe"`` or a :class:`ShortMemory`."""
+
+
+def resolve_memory(memory: object, name: str = "memory") -> MemorySpec:
+    """Validate a memory spec; ConfigError naming ``name`` if it is none of the three."""
+    if isinstance(memory, ShortMemory):
+        return memory
+    if isinstance(memory, str) and memory in ("full", "soe"):
+        return memory
+    raise ConfigError(
+        f"{name} must be 'full', 'soe' or ShortMemory(window_s=...), got {memory!r}"
+        + (" (short memory is biased: pass ShortMemory(window_s=...) explicitly)" if memory == "short" else "")
+    )
+
+
+def _seqsum(terms: np.ndarray) -> np.ndarray:
+    """Sequential sum along the last axis (((0 + t0) + t1) + ...); zeros if empty."""
+    if terms.shape[-1] == 0:
+        return np.zeros(terms.shape[:-1])
+    return np.cumsum(terms, axis=-1)[..., -1]
+
+
+class History:
+    """Interface of the backends: ``lagged()``, ``commit(*records)``, state."""
+
+    n_exponentials: int = 0
+
+    @property
+    def n(self) -> int:
+        """Number of committed records."""
+        raise NotImplementedError
+
+    def lagged(self) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def commit(self, *records: np.ndarray) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def get_state(self) -> dict:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def set_state(self, state: dict) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+def _state_array(state: dict, key: str, shape: tuple) -> np.ndarray:
+    try:
+        a = np.array(state[key], dtype=float, copy=True)
+    except KeyError:
+        raise ConfigError(f"state is missing key {key!r}") from None
+    if a.shape != shape:
+        raise ConfigError(f"state[{key!r}] has shape {a.shape}, expected {shape}")
+    return a
+
+
+class FullHistory(History):
+    """Exact sum over the whole history.
+
+    Args:
+        weights: ``weights(m_start, m_stop) -> (C, m_stop - m_start)`` lag weights.
+        channels: C.
+        shape: sample shape.
+
+    ``lagged`` multiplies the chronological records by the lag weights and
+    sums with numpy's pairwise summation along the last axis (per row, so
+    batch-independent). Cost O(n) per step.
+    """
+
+    def __init__(self, weights: Callable[[int, int], np.ndarray], channels: int, shape: tuple):
+        self._wfn = weights
+        self._C = channels
+        self._shape = tuple(shape)
+        self._W = np.zeros((channels, 0))
+        self.reset()
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    def reset(self) -> None:
+        self._n = 0
+        self._rec = np.zeros((self._C,) + self._shape + (16,))
+
+    def _ensure(self, cap: int) -> None:
+        if self._W.shape[1] < cap:
+            new = max(cap, 2 * self._W.shape[1], 64)
+            self._W = np.concatenate([self._W, self._wfn(self._W.shape[1], new)], axis=1)
+        if self._rec.shape[-1] < cap:
+            new = max(cap, 2 * self._rec.shape[-1])
+            rec = np.zeros((self._C,) + self._shape + (new,))
+            rec[..., : self._n] = self._rec[..., : self._n]
+            self._rec = rec
+
+    def lagged(self) -> np.ndarray:
+        n = self._n
+        if n == 0:
+            return np.zeros(self._shape)
+        self._ensure(n + 1)
+        acc = None
+        for c in range(self._C):
+            t = self._rec[c, ..., :n] * self._W[c, n:0:-1]  # record j has lag n - j
+            acc = t if acc is None else acc + t
+        return np.sum(acc, axis=-1)
+
+    def commit(self, *records: np.ndarray) -> None:
+        self._ensure(self._n + 1)
+        for c, r in enumerate(records):
+            self._rec[c, ..., self._n] = r
+        self._n += 1
+
+    def get_state(self) -> dict:
+        return {"n": self._n, "records": self._rec[..., : self._n].copy()}
+
+    def set_state(self, state: dict) -> None:
+        n = state.get("n")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
+        rec = _state_array(state, "records", (self._C,) + self._shape + (int(n),))
+        self._n = 0
+        self._rec = np.zeros((self._C,) + self._shape + (max(16, int(n)),))
+        self._ensure(int(n) + 1)
+        self._rec[..., : int(n)] = rec
+        self._n = int(n)
+
+
+class SOEHistory(History):
+    """Near field exact, far field through exponential modes (module docstring).
+
+    Args:
+        near: (C, n_near) near weights ``W_c[m]``, m = 0..n_near-1 (column 0 is
+            the caller's lag-0 weight; it is not used here).
+        decay: (L,) ``E_l = exp(-z_l)``.
+        entry: (C, L) ``F[c,l] = C[c,l] exp(-z_l n_near)``; L may be 0 (then
+            lags >= n_near are dropped: that is the short memory).
+        shape: sample shape.
+    """
+
+    def __init__(self, near: np.ndarray, decay: np.ndarray, entry: np.ndarray, shape: tuple):
+        near = np.asarray(near, dtype=float)
+        self._C, self._nn = near.shape
+        self._Wn = near[:, 1:].copy()  # weights of buf positions p = 0..n_near-2
+        self._E = np.asarray(decay, dtype=float).copy()
+        self._F = np.asarray(entry, dtype=float).copy()
+        self._shape = tuple(shape)
+        self.n_exponentials = int(self._E.shape[0])
+        self.reset()
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    @property
+    def n_near(self) -> int:
+        """Lags below this are exact."""
+        return self._nn
+
+    def reset(self) -> None:
+        self._n = 0
+        self._buf = np.zeros((self._C,) + self._shape + (self._nn - 1,))
+        self._H = np.zeros(self._shape + (self.n_exponentials,))
+
+    def lagged(self) -> np.ndarray:
+        terms = self._Wn[0] * self._buf[0]
+        for c in range(1, self._C):
+            terms = terms + self._Wn[c] * self._buf[c]
+        return _seqsum(terms) + _seqsum(self._H)
+
+    def commit(self, *records: np.ndarray) -> None:
+        if self._nn > 1:
+            out = [self._buf[c, ..., -1].copy() for c in range(self._C)]
+        else:
+            out = [np.asarray(r, dtype=float) for r in records]
+        if self.n_exponentials:
+            x = self._F[0] * out[0][..., None]
+            for c in range(1, self._C):
+                x = x + self._F[c] * out[c][..., None]
+            self._H = self._E * self._H + x
+        if self._nn > 1:
+            self._buf[..., 1:] = self._buf[..., :-1].copy()
+            for c, r in enumerate(records):
+                self._buf[c, ..., 0] = r
+        self._n += 1
+
+    def get_state(self) -> dict:
+        return {"n": self._n, "buf": self._buf.copy(), "modes": self._H.copy()}
+
+    def set_state(self, state: dict) -> None:
+        n = state.get("n")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
+        buf = _state_array(state, "buf", self._buf.shape)
+        H = _state_array(state, "modes", self._H.shape)
+        self._buf, self._H, self._n = buf, H, int(n)
+
+
+def short_history(near: np.ndarray, shape: tuple) -> SOEHistory:
+    """Short memory: the near field only (lags ``>= near.shape[1]`` dropped). Biased."""
+    C = np.asarray(near).shape[0]
+    return SOEHistory(near, np.zeros(0), np.zeros((C, 0)), shape)
