@@ -16,6 +16,7 @@ from __future__ import annotations
 from .memory import MemorySpec, ShortMemory
 from .operators import CaputoDerivative, RLIntegral
 from .soe import SOETable, build_soe, build_soe_gl
+from .steppers import GLStepper, PIStepper
 
 __all__ = [
     "SOETable",
@@ -25,4 +26,6 @@ __all__ = [
     "MemorySpec",
     "RLIntegral",
     "CaputoDerivative",
+    "GLStepper",
+    "PIStepper",
 ]
