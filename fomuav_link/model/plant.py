@@ -1,0 +1,289 @@
+"""The fractional-order translational plant of SPEC section 2, vectorised over vehicles.
+
+For follower ``i`` (NEU, z up)::
+
+    D^a x_i = v_i
+    D^a v_i = (u_i + d_i(t)) / m_i(t) - g e3          u_i = sat(G_i u_c,i + f_i(t))
+
+(Caputo, ``0 < a < 1``; ``v`` is the a-order velocity). Written as Volterra equations
+``v = v0 + I^a[acc]`` and ``x = x0 + I^a[v]`` with the Riemann-Liouville integral ``I^a``
+(:class:`fomuav_link.fractional.RLIntegral`, product-integration trapezoid).
+
+Discretisation, exactly (the FMU's C code replicates it to 1e-12 m). Control step ``dt``, plant
+step ``h = dt / substeps``; internal step ``j`` covers ``[t_j, t_{j+1}]`` with ``t_j = j * h``
+computed as that product, ``j = k * substeps + i``. Over a control step ``u_c`` is held; for each
+substep ``i = 0 .. substeps-1``::
+
+    acc_start = (sat(G u_c + f(t_j))     + d(t_j))     / m(t_j)     - g e3
+    acc_end   = (sat(G u_c + f(t_{j+1})) + d(t_{j+1})) / m(t_{j+1}) - g e3
+    v_{j+1} = v0 + Iv.step(acc_start, acc_end)
+    x_{j+1} = x0 + Ix.step(v_j, v_{j+1})
+
+Both integrals are linear in their integrand on each substep, so this is the exact product-
+integration trapezoid of the cascade (implicit in form, explicit because ``acc`` does not depend on
+the state). ``m(t)`` at a payload step time is the new mass (``t >= t_step``). ``- g e3`` subtracts
+``g`` from the z component only.
+
+Every operation is elementwise over vehicles, so a vehicle simulated alone or in a batch of ``n``
+gives bit-identical states.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, NumericalError
+from ..fractional import MemorySpec, RLIntegral
+from ..scenario import Scenario
+from .actuator import Actuator
+from .payload import PayloadSchedule
+from .signals import SinusoidSignal
+
+__all__ = ["PlantParams", "PlantOutput", "FractionalPlant", "hover_force"]
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Vectorised parameters of ``n`` vehicles.
+
+    Fields: ``vehicle_ids`` (n,) global ids; ``alpha`` fractional order; ``g`` m/s^2; ``m_u`` (n,)
+    airframe mass kg; ``payload`` schedule; ``actuator`` (effectiveness, bias ``f``, saturation);
+    ``disturbance`` ``d(t)`` N; ``x0`` (n, 3) m and ``v0`` (n, 3) m/s^a initial states, NEU.
+    """
+
+    vehicle_ids: tuple[int, ...]
+    alpha: float
+    g: float
+    m_u: np.ndarray
+    payload: PayloadSchedule
+    actuator: Actuator
+    disturbance: SinusoidSignal
+    x0: np.ndarray
+    v0: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return len(self.vehicle_ids)
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> PlantParams:
+        """Parameters of the followers ``vehicle_ids`` (global ids, in the given order; default:
+        all followers) with their resolved vehicle specs and initial states."""
+        ids = tuple(scenario.follower_ids if vehicle_ids is None else (int(i) for i in vehicle_ids))
+        if not ids:
+            raise ConfigError("vehicle_ids: need at least one follower id")
+        if len(set(ids)) != len(ids):
+            raise ConfigError(f"vehicle_ids: duplicates in {list(ids)}")
+        followers = [scenario.follower(i) for i in ids]  # ScenarioError names an unknown id
+        vehicles = [scenario.vehicle_of(i) for i in ids]
+        m_u = np.array([v.m_u for v in vehicles])
+        bias = SinusoidSignal([v.bias for v in vehicles])
+        actuator = Actuator(
+            effectiveness=np.array([v.effectiveness for v in vehicles]),
+            bias=bias,
+            lower=np.array([v.saturation.lower for v in vehicles]),
+            upper=np.array([v.saturation.upper for v in vehicles]),
+        )
+        return cls(
+            vehicle_ids=ids,
+            alpha=scenario.model.alpha,
+            g=scenario.model.g,
+            m_u=m_u,
+            payload=PayloadSchedule([v.payload for v in vehicles], m_u=m_u),
+            actuator=actuator,
+            disturbance=SinusoidSignal([v.disturbance for v in vehicles]),
+            x0=np.array([f.x0 for f in followers], dtype=np.float64),
+            v0=np.array([f.v0 for f in followers], dtype=np.float64),
+        )
+
+
+@dataclass(frozen=True)
+class PlantOutput:
+    """The plant at control step ``k`` (time ``t = k * dt`` s): position ``x`` (n, 3) m and a-order
+    velocity ``v`` (n, 3) m/s^a, NEU; true total mass ``m_true`` (n,) kg at ``t``; the actuator's
+    output ``u_applied`` (n, 3) N at the end of the last substep (zeros at ``k = 0``) and which
+    axes were ``saturated`` (n, 3) bool."""
+
+    k: int
+    t: float
+    x: np.ndarray
+    v: np.ndarray
+    m_true: np.ndarray
+    u_applied: np.ndarray
+    saturated: np.ndarray
+
+
+def hover_force(params: PlantParams, t: float | None = None) -> np.ndarray:
+    """The failsafe's hover force ``m_u g e3`` (n, 3) N NEU for each vehicle's configured airframe
+    mass (what its autopilot knows; the payload is unknown to it). ``t`` is accepted for call-site
+    symmetry with the other time signals and does not change the result."""
+    del t
+    u = np.zeros((params.n, 3))
+    u[:, 2] = params.m_u * params.g
+    return u
+
+
+class FractionalPlant:
+    """The plant of ``params.n`` vehicles, stepped at the control rate.
+
+    Args:
+        params: vehicle parameters (:meth:`PlantParams.from_scenario`).
+        dt: control step, s.
+        substeps: plant steps per control step (integer >= 1).
+        memory: history of the fractional integrals, ``"soe"`` (sum of exponentials), ``"full"``
+            (exact, O(steps) a step) or a ``fractional.ShortMemory`` (biased; comparisons only).
+        tol: SOE relative kernel error (``"soe"`` only).
+        horizon: longest lag, s, with controlled SOE error (``"soe"`` only; the run's duration).
+    """
+
+    def __init__(
+        self,
+        params: PlantParams,
+        dt: float,
+        substeps: int = 1,
+        memory: MemorySpec = "soe",
+        tol: float = 1e-10,
+        horizon: float = 3600.0,
+    ):
+        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt: must be a finite number > 0 s, got {dt!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ConfigError(f"substeps: must be an integer >= 1, got {substeps!r}")
+        self.params = params
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        self.memory = memory
+        self.tol = tol
+        self.horizon = horizon
+        self._shape = (params.n, 3)
+        self._new_integrals()
+        self._k = 0
+        self._x = params.x0.copy()
+        self._v = params.v0.copy()
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> FractionalPlant:
+        """The plant of the scenario's followers ``vehicle_ids`` (default: all) with its clock and numerics."""
+        return cls(
+            PlantParams.from_scenario(scenario, vehicle_ids),
+            dt=scenario.clock.dt,
+            substeps=scenario.clock.plant_substeps,
+            memory=scenario.numerics.memory,
+            tol=scenario.numerics.soe_tol,
+            horizon=scenario.numerics.horizon(scenario.clock),
+        )
+
+    def _new_integrals(self) -> None:
+        kw = dict(
+            order=self.params.alpha, dt=self.h, shape=self._shape, memory=self.memory, tol=self.tol, horizon=self.horizon
+        )
+        self._iv = RLIntegral(**kw)
+        self._ix = RLIntegral(**kw)
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return self.params.n
+
+    @property
+    def k(self) -> int:
+        """The control step the plant is at."""
+        return self._k
+
+    @property
+    def n_exponentials(self) -> int:
+        """Exponentials per fractional integral (0 for full memory)."""
+        return int(self._iv.n_exponentials)
+
+    def reset(self) -> PlantOutput:
+        """Back to the initial state; the output at ``k = 0``."""
+        self._new_integrals()
+        self._k = 0
+        self._x = self.params.x0.copy()
+        self._v = self.params.v0.copy()
+        return PlantOutput(
+            k=0,
+            t=0.0,
+            x=self._x.copy(),
+            v=self._v.copy(),
+            m_true=self.params.payload.total_mass(0.0),
+            u_applied=np.zeros(self._shape),
+            saturated=np.zeros(self._shape, dtype=bool),
+        )
+
+    def _check_command(self, u_c: Any, k: int) -> np.ndarray:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise ConfigError(f"k: must be an integer control step, got {k!r}")
+        if k != self._k:
+            raise ConfigError(f"k: the plant is at step {self._k}, got a command for step {k}")
+        try:
+            u = np.asarray(u_c, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"u_c: must be a numeric (n, 3) array, got {type(u_c).__name__}") from None
+        if u.shape != self._shape:
+            raise ConfigError(f"u_c: must have shape {self._shape} (n vehicles x 3, N NEU), got {u.shape}")
+        bad = ~np.all(np.isfinite(u), axis=1)
+        if np.any(bad):
+            ids = [self.params.vehicle_ids[r] for r in np.flatnonzero(bad)]
+            raise NumericalError(f"u_c: non-finite commanded force for vehicle(s) {ids} at step {k}: {u[bad].tolist()}")
+        return u
+
+    def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
+        """Advance from control step ``k`` to ``k + 1`` holding ``u_c`` (n, 3) N NEU."""
+        u_c = self._check_command(u_c, k)
+        p = self.params
+        j0 = k * self.substeps
+        ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
+        act = p.actuator.apply_with_bias(u_c, p.actuator.bias.values(ts))
+        m = p.payload.total_mass(np.array(ts))
+        acc = (act.u + p.disturbance.values(ts)) / m[..., None]
+        acc[..., 2] -= p.g
+        x, v = self._x, self._v
+        for i in range(self.substeps):
+            v_new = p.v0 + self._iv.step(acc[i], acc[i + 1])
+            x = p.x0 + self._ix.step(v, v_new)
+            v = v_new
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
+            raise NumericalError(f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}")
+        self._x, self._v, self._k = x, v, k + 1
+        return PlantOutput(
+            k=k + 1,
+            t=(k + 1) * self.dt,
+            x=x.copy(),
+            v=v.copy(),
+            m_true=m[-1].copy(),
+            u_applied=act.u[-1].copy(),
+            saturated=act.saturated[-1].copy(),
+        )
+
+    def get_state(self) -> dict:
+        """A snapshot (copies) from which :meth:`set_state` restores bit-identically."""
+        return {
+            "k": self._k,
+            "x": self._x.copy(),
+            "v": self._v.copy(),
+            "iv": copy.deepcopy(self._iv.get_state()),
+            "ix": copy.deepcopy(self._ix.get_state()),
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a snapshot taken by :meth:`get_state` of a plant with the same parameters."""
+        try:
+            k, x, v, iv, ix = (state[name] for name in ("k", "x", "v", "iv", "ix"))
+        except (KeyError, TypeError):
+            raise ConfigError("state: must be a dict from FractionalPlant.get_state() (keys k, x, v, iv, ix)") from None
+        x = np.array(x, dtype=np.float64)
+        v = np.array(v, dtype=np.float64)
+        if x.shape != self._shape or v.shape != self._shape:
+            raise ConfigError(f"state: x and v must have shape {self._shape}, got {x.shape}, {v.shape}")
+        self._iv.set_state(copy.deepcopy(iv))
+        self._ix.set_state(copy.deepcopy(ix))
+        self._k, self._x, self._v = int(k), x, v
