@@ -1,0 +1,132 @@
+"""``fomuav sim``: run the in-process reference simulator and write a run directory.
+
+    fomuav sim [SCENARIO] [--controller ftag|published|baseline] [--duration S] [--dt S]
+               [--out DIR] [--plant python|fmu[:PATH]] [--wire none|mavlink]
+               [--switching sign|boundary] [--memory soe|full] [--no-plots] [--no-csv]
+
+SCENARIO is a TOML file or a built-in name (default ``example2``); flags
+override the file (scenario.apply_overrides). Exit codes: 0 completed,
+1 the run ended otherwise (diverged, interrupted; the run directory is still
+written), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+from pathlib import Path
+
+from .control.base import CONTROLLER_KINDS
+from .errors import ConfigError
+from .results import RunStatus
+from .scenario import Scenario, apply_overrides, load_scenario
+
+__all__ = ["add_arguments", "main", "add_scenario_arguments", "resolve_scenario", "ProgressBar", "open_plant"]
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scenario and override flags shared by ``sim`` and ``compare``."""
+    parser.add_argument("scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)")
+    parser.add_argument("--duration", type=float, help="simulated time, s")
+    parser.add_argument("--dt", type=float, help="control step, s")
+    parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
+    parser.add_argument("--memory", choices=("soe", "full"), help="fractional memory")
+    parser.add_argument("--out", type=Path, help="run directory (default: runs/<command>-<scenario>-<time>)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the npz is always written)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, help="controller variant (default: the scenario's)")
+    parser.add_argument("--plant", default="python", help="python (default) or fmu[:PATH] (fmu.plant.FMUPlant)")
+    parser.add_argument("--wire", choices=("none", "mavlink"), default="none", help="apply MAVLink float32 rounding")
+
+
+def resolve_scenario(args: argparse.Namespace, controller: str | None = None) -> Scenario:
+    """Load the scenario and apply the flags (file first, then flags)."""
+    return apply_overrides(
+        load_scenario(args.scenario),
+        controller=controller,
+        duration=args.duration,
+        dt=args.dt,
+        switching=args.switching,
+        memory=args.memory,
+    )
+
+
+def default_out(command: str, scenario: Scenario, suffix: str = "") -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{command}-{scenario.name}{suffix}-{stamp}"
+
+
+class ProgressBar:
+    """A one-line progress bar on a stream (stderr), drawn only when it is a terminal."""
+
+    def __init__(self, label: str, stream=None, width: int = 30):
+        self.stream = stream if stream is not None else sys.stderr
+        self.label, self.width = label, width
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._t0 = time.perf_counter()
+
+    def __call__(self, k: int, steps: int) -> None:
+        if not self.enabled or steps <= 0:
+            return
+        frac = min(1.0, k / steps)
+        n = int(round(frac * self.width))
+        el = time.perf_counter() - self._t0
+        self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] {100 * frac:5.1f}% {el:6.1f}s")
+        if k >= steps:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+@contextlib.contextmanager
+def open_plant(spec: str, scenario: Scenario):
+    """The plant named by ``--plant``: None (the simulator's Python plant) or an FMUPlant, closed at exit."""
+    if spec == "python":
+        yield None
+        return
+    if spec != "fmu" and not spec.startswith("fmu:"):
+        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
+    path = spec[4:] or None
+    try:
+        from fmu.plant import FMUPlant  # noqa: PLC0415 - optional, the core never imports fmu
+    except ImportError as exc:
+        raise ConfigError(f"--plant fmu: the FMU plant (fmu.plant.FMUPlant) is not available in this build: {exc}") from None
+    kwargs = {} if path is None else {"fmu_path": path}
+    plant = FMUPlant.from_scenario(scenario, **kwargs) if hasattr(FMUPlant, "from_scenario") else FMUPlant(scenario, **kwargs)
+    try:
+        yield plant
+    finally:
+        close = getattr(plant, "close", None)
+        if close is not None:
+            close()
+
+
+def main(args: argparse.Namespace) -> int:
+    from .report import write_run_directory  # noqa: PLC0415 - matplotlib only when running
+    from .sim import simulate  # noqa: PLC0415
+
+    scenario = resolve_scenario(args, controller=args.controller)
+    out = args.out or default_out("sim", scenario, f"-{scenario.controller.kind}")
+    bar = None if args.quiet else ProgressBar(f"{scenario.name}/{scenario.controller.kind}")
+    with open_plant(args.plant, scenario) as plant:
+        result = simulate(scenario, plant=plant, wire=args.wire, progress=bar)
+    result.info["plant"] = args.plant if args.plant != "python" else "FractionalPlant"
+    metrics, _ = write_run_directory(result, out, plots=not args.no_plots, csv=not args.no_csv)
+    print(
+        f"{scenario.name} / {scenario.controller.kind}: {result.status.value} after {result.t[-1]:.2f} s simulated "
+        f"({result.info['wall_time_s']:.1f} s wall, {result.info['real_time_factor']:.1f}x real time)"
+    )
+    if result.message:
+        print(f"  {result.message}")
+    print(
+        f"  rms error {metrics.rms_error:.4g} m, convergence {metrics.convergence_time:.4g} s, "
+        f"steady hull distance {metrics.hull_distance_steady:.4g} m, max |u_xy| {metrics.max_u_horizontal_applied:.4g} N"
+    )
+    print(f"  run directory: {out}")
+    return 0 if result.status is RunStatus.COMPLETED else 1

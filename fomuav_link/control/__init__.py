@@ -1,0 +1,37 @@
+"""Follower controllers (ftag, published, baseline), their parts, and the leaders.
+
+See base.py for the contract, law.py for the law, and ftag.py for the
+derivation of the corrected signs.
+"""
+
+from .adaptation import FractionalAdaptiveLaw
+from .base import CONTROLLER_KINDS, ControlOutput, Controller, make_controller
+from .baseline import BASELINE
+from .ftag import FTAG
+from .law import AdaptiveSlidingMode, LawVariant
+from .leaders import Leader, LeaderState, trajectory_position
+from .published import PUBLISHED
+from .rbf import RBFBasis, halton_centres
+from .surface import SWITCHING_KINDS, SlidingSurface, sig, switch
+
+__all__ = [
+    "CONTROLLER_KINDS",
+    "ControlOutput",
+    "Controller",
+    "make_controller",
+    "LawVariant",
+    "AdaptiveSlidingMode",
+    "FTAG",
+    "PUBLISHED",
+    "BASELINE",
+    "FractionalAdaptiveLaw",
+    "SlidingSurface",
+    "SWITCHING_KINDS",
+    "sig",
+    "switch",
+    "RBFBasis",
+    "halton_centres",
+    "Leader",
+    "LeaderState",
+    "trajectory_position",
+]
