@@ -12,9 +12,10 @@ the centred vertices and uses an exact projection in each case:
 - dimension 3 (a polytope): 0 inside (all facet inequalities hold); outside, the nearest of the
   hull's edges and of the facets whose plane projection of the point falls inside the facet.
 
-A singular value below ``rtol * extent`` counts as zero (``extent`` the vertices' largest
-distance from their centroid, ``rtol = 1e-12`` by default), so a hull flatter than that is treated
-as the lower-dimensional one; the error this makes is below ``rtol * extent * sqrt(m)``.
+A singular value below ``rtol * max(extent, |v|_max)`` counts as zero (``extent`` the vertices'
+largest distance from their centroid, ``|v|_max`` their largest coordinate, ``rtol = 1e-12`` by
+default), so a hull flatter than that is treated as the lower-dimensional one; the error this
+makes is of that order.
 The hulls come from scipy's Qhull (:class:`scipy.spatial.ConvexHull`); the distances are closed-
 form and vectorised over points, edges and facets.
 """
@@ -45,10 +46,11 @@ def _frame(vertices: np.ndarray, rtol: float) -> tuple[np.ndarray, int, np.ndarr
     c = vertices.mean(axis=0)
     vc = vertices - c
     extent = float(np.sqrt((vc * vc).sum(axis=1)).max())
-    if extent == 0.0:
+    tol = rtol * max(extent, float(np.abs(vertices).max()))  # the centroid itself carries rounding
+    if extent <= tol:
         return c, 0, np.eye(3)
     _, s, vt = np.linalg.svd(vc, full_matrices=True)
-    dim = int(np.sum(s > rtol * extent))
+    dim = int(np.sum(s > tol))
     return c, dim, vt
 
 

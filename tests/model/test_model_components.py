@@ -104,3 +104,14 @@ def test_actuator_rejects_bad_bounds_and_effectiveness():
         Actuator([1, 1, 1], sig, [0, 0, 5], [1, 1, 5])
     with pytest.raises(ConfigError, match="effectiveness"):
         Actuator([1, 1.2, 1], sig, [-1, -1, -1], [1, 1, 1])
+
+
+def test_public_surface_is_what_we_mean():
+    import fomuav_link.model as model
+
+    assert sorted(model.__all__) == sorted(
+        ["SinusoidSignal", "PayloadSchedule", "Actuator", "ActuatorOutput", "PlantParams", "PlantOutput",
+         "FractionalPlant", "hover_force"]
+    )
+    for name in model.__all__:
+        assert getattr(model, name).__doc__, name
