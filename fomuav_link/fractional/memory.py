@@ -24,10 +24,10 @@ near weights, ``E[l] = exp(-z_l)``, ``F[c][l] = C[c][l] * exp(-z_l*n_near)``)::
 
     state:  buf[c][p], p = 0 .. n_near-2   record with next lag p+1 (zeros at start)
             H[l],      l = 0 .. L-1        modes, next lags >= n_near (zeros at start)
-    lagged: NEAR = 0; for p = 0 .. n_near-2:  T = 0; for c: T = T + Wn[c][p+1]*buf[c][p];
-                                              NEAR = NEAR + T
-            FAR  = 0; for l = 0 .. L-1: FAR = FAR + H[l]
-            lagged = NEAR + FAR
+    lagged: S = 0
+            for p = 0 .. n_near-2:  T = 0; for c: T = T + Wn[c][p+1]*buf[c][p];  S = S + T
+            for l = 0 .. L-1:       S = S + H[l]
+            lagged = S
     commit(r):  out = buf[.][n_near-2]   (or r itself when n_near == 1)
                 for l: X = 0; for c: X = X + F[c][l]*out[c];  H[l] = E[l]*H[l] + X
                 shift buf one place towards larger p; buf[.][0] = r
@@ -222,15 +222,26 @@ class SOEHistory(History):
         entry: (C, L) ``F[c,l] = C[c,l] exp(-z_l n_near)``; L may be 0 (then
             lags >= n_near are dropped: that is the short memory).
         shape: sample shape.
+
+    Implementation: samples are flattened to (P,) and stored lag-first. The
+    near records live in a doubled ring (each record is written at ``pos``
+    and ``pos + M``, ``M = n_near - 1``) so that ``ring[pos:pos+M]`` is the
+    buffer in lag order without shifting; the modes live in the tail of one
+    work array ``[T_1 .. T_M, H_0 .. H_{L-1}]`` (M + L, P) that a single
+    sequential ``cumsum`` along axis 0 reduces (cumsum is sequential for any
+    P, so a row does not depend on the batch). Values are those of the module
+    docstring's equations.
     """
 
     def __init__(self, near: np.ndarray, decay: np.ndarray, entry: np.ndarray, shape: tuple):
         near = np.asarray(near, dtype=float)
         self._C, self._nn = near.shape
-        self._Wn = near[:, 1:].copy()  # weights of buf positions p = 0..n_near-2
-        self._E = np.asarray(decay, dtype=float).copy()
-        self._F = np.asarray(entry, dtype=float).copy()
+        self._M = self._nn - 1
+        self._Wn = near[:, 1:, None].copy()  # (C, M, 1): weights of buffer positions p
+        self._E = np.asarray(decay, dtype=float)[:, None].copy()  # (L, 1)
+        self._F = np.asarray(entry, dtype=float)[:, :, None].copy()  # (C, L, 1)
         self._shape = tuple(shape)
+        self._P = int(np.prod(self._shape, dtype=np.int64))
         self.n_exponentials = int(self._E.shape[0])
         self.reset()
 
@@ -244,42 +255,76 @@ class SOEHistory(History):
         return self._nn
 
     def reset(self) -> None:
+        M, L, P = self._M, self.n_exponentials, self._P
         self._n = 0
-        self._buf = np.zeros((self._C,) + self._shape + (self._nn - 1,))
-        self._H = np.zeros(self._shape + (self.n_exponentials,))
+        self._pos = 0
+        # internal layout: lag/mode index first, flattened sample last (P,)
+        self._ring = np.zeros((self._C, 2 * M, P))
+        self._work = np.zeros((M + L, P))
+        self._cs = np.empty_like(self._work)
+        self._tmpM = np.empty((M, P))
+        self._tmpL = np.empty((L, P))
+        self._tmpL2 = np.empty((L, P))
+
+    def _buf(self, c: int) -> np.ndarray:
+        return self._ring[c, self._pos : self._pos + self._M]
 
     def lagged(self) -> np.ndarray:
-        terms = self._Wn[0] * self._buf[0]
-        for c in range(1, self._C):
-            terms = terms + self._Wn[c] * self._buf[c]
-        return _seqsum(terms) + _seqsum(self._H)
+        M = self._M
+        if self._work.shape[0] == 0:
+            return np.zeros(self._shape)
+        if M:
+            near = self._work[:M]
+            np.multiply(self._Wn[0], self._buf(0), out=near)
+            for c in range(1, self._C):
+                np.multiply(self._Wn[c], self._buf(c), out=self._tmpM)
+                near += self._tmpM
+        np.cumsum(self._work, axis=0, out=self._cs)
+        return self._cs[-1].reshape(self._shape).copy()
 
     def commit(self, *records: np.ndarray) -> None:
-        if self._nn > 1:
-            out = [self._buf[c, ..., -1].copy() for c in range(self._C)]
+        M = self._M
+        if M:
+            new = (self._pos - 1) % M
+            out = self._ring[:, new]  # (C, P): lag M -> far field (read before overwrite)
         else:
-            out = [np.asarray(r, dtype=float) for r in records]
+            out = np.stack([np.asarray(r, dtype=float).reshape(self._P) for r in records])
         if self.n_exponentials:
-            x = self._F[0] * out[0][..., None]
+            H = self._work[M:]
+            np.multiply(self._F[0], out[0], out=self._tmpL)
             for c in range(1, self._C):
-                x = x + self._F[c] * out[c][..., None]
-            self._H = self._E * self._H + x
-        if self._nn > 1:
-            self._buf[..., 1:] = self._buf[..., :-1].copy()
+                np.multiply(self._F[c], out[c], out=self._tmpL2)
+                self._tmpL += self._tmpL2
+            H *= self._E
+            H += self._tmpL
+        if M:
             for c, r in enumerate(records):
-                self._buf[c, ..., 0] = r
+                flat = np.reshape(r, self._P)
+                self._ring[c, new] = flat
+                self._ring[c, new + M] = flat
+            self._pos = new
         self._n += 1
 
     def get_state(self) -> dict:
-        return {"n": self._n, "buf": self._buf.copy(), "modes": self._H.copy()}
+        M = self._M
+        buf = np.stack([self._buf(c) for c in range(self._C)])  # (C, M, P)
+        buf = np.moveaxis(buf, 1, -1).reshape((self._C,) + self._shape + (M,))
+        modes = np.moveaxis(self._work[M:], 0, -1).reshape(self._shape + (self.n_exponentials,))
+        return {"n": self._n, "buf": buf.copy(), "modes": modes.copy()}
 
     def set_state(self, state: dict) -> None:
         n = state.get("n")
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
-        buf = _state_array(state, "buf", self._buf.shape)
-        H = _state_array(state, "modes", self._H.shape)
-        self._buf, self._H, self._n = buf, H, int(n)
+        M, L, P = self._M, self.n_exponentials, self._P
+        buf = _state_array(state, "buf", (self._C,) + self._shape + (M,))
+        H = _state_array(state, "modes", self._shape + (L,))
+        flat = np.moveaxis(buf.reshape(self._C, P, M), -1, 1)  # (C, M, P)
+        self._pos = 0
+        self._ring[:, :M] = flat
+        self._ring[:, M:] = flat
+        self._work[M:] = H.reshape(P, L).T
+        self._n = int(n)
 
 
 def short_history(near: np.ndarray, shape: tuple) -> SOEHistory:

@@ -33,17 +33,18 @@ p+1 at the next output, zeros initially) and modes ``H[l]`` (zeros). One
 call ``step(a, b)`` (the interval ``[t_n, t_{n+1}]``) does, in this order::
 
     T0   = Wa[0]*a + Wb[0]*b
-    NEAR = 0;  for p = 0..n_near-2:  NEAR = NEAR + (Wa[p+1]*bufa[p] + Wb[p+1]*bufb[p])
-    FAR  = 0;  for l = 0..L-1:       FAR  = FAR + H[l]
-    out  = T0 + (NEAR + FAR)                       <- returned: I at t_{n+1}
+    S    = 0
+    for p = 0..n_near-2:  S = S + (Wa[p+1]*bufa[p] + Wb[p+1]*bufb[p])
+    for l = 0..L-1:       S = S + H[l]
+    out  = T0 + S                                  <- returned: I at t_{n+1}
     (oa, ob) = (bufa[n_near-2], bufb[n_near-2])    (or (a, b) if n_near == 1)
     for l:  H[l] = E_l*H[l] + (Fa_l*oa + Fb_l*ob)
     for p = n_near-2 .. 1:  bufa[p] = bufa[p-1];  bufb[p] = bufb[p-1]
     bufa[0] = a;  bufb[0] = b
 
 (So ``H[l]`` holds ``int exp(-s_l (t_{n+1} - tau)) g(tau) dtau`` over the
-intervals with lag >= n_near at the next output.) Sums start from 0.0 and
-run in the index order shown; all arithmetic is IEEE double, elementwise per
+intervals with lag >= n_near at the next output.) The sum S starts from 0.0 and
+runs in the index order shown (one sequential sum, near terms then modes); all arithmetic is IEEE double, elementwise per
 component (compile C with ``-ffp-contract=off``: no fused multiply-add).
 ``memory="full"`` evaluates the first line exactly (numpy pairwise sum over
 the history); ``ShortMemory`` keeps only lags < its window (biased).
