@@ -116,20 +116,28 @@ class StateBus(Protocol):
     """What a UAV process needs from a transport (one session per process).
 
     - ``publisher(uav)``: a :class:`StatePublisher` for the UAV's state key;
-    - ``subscribe(uav, inbox)``: deliver every batch of ``uav`` to ``inbox.deliver``;
+    - ``subscribe(uav, inbox, measure_latency=False)``: deliver every batch of ``uav`` to
+      ``inbox.deliver`` (and, where the transport can, log its latency);
     - ``declare_alive(uav)``: the process of ``uav`` is up (until the session closes or dies);
     - ``watch_alive(on_change)``: call ``on_change(uav, alive: bool)`` for every UAV token
       appearing (also those already present) or disappearing;
+    - ``declare_done(uav)``: the process of ``uav`` finished its run normally (declared before
+      it closes, so a watcher sees "done" before the alive token goes);
+    - ``watch_done(on_done)``: call ``on_done(uav)`` for every "done" declaration;
     - ``close()``: release everything (idempotent).
     """
 
     def publisher(self, uav: int) -> StatePublisher: ...
 
-    def subscribe(self, uav: int, inbox: StateInbox) -> None: ...
+    def subscribe(self, uav: int, inbox: StateInbox, measure_latency: bool = False) -> None: ...
 
     def declare_alive(self, uav: int) -> None: ...
 
     def watch_alive(self, on_change: Callable[[int, bool], None]) -> None: ...
+
+    def declare_done(self, uav: int) -> None: ...
+
+    def watch_done(self, on_done: Callable[[int], None]) -> None: ...
 
     def close(self) -> None: ...
 
@@ -316,6 +324,8 @@ class MemoryBus:
         self._subs: dict[int, list[StateInbox]] = {}
         self._alive: dict[int, int] = {}  # uav -> number of tokens
         self._watchers: list[Callable[[int, bool], None]] = []
+        self._done: set[int] = set()
+        self._done_watchers: list[Callable[[int], None]] = []
         self.callback_errors = CallbackErrors()
 
     def session(self) -> MemoryBusSession:
@@ -366,7 +376,7 @@ class MemoryBusSession:
     def publisher(self, uav: int) -> _MemoryPublisher:
         return _MemoryPublisher(self, int(uav))
 
-    def subscribe(self, uav: int, inbox: StateInbox) -> None:
+    def subscribe(self, uav: int, inbox: StateInbox, measure_latency: bool = False) -> None:
         with self.bus._lock:
             self.bus._subs.setdefault(int(uav), []).append(inbox)
         self._inboxes.append((int(uav), inbox))
@@ -382,6 +392,20 @@ class MemoryBusSession:
         self._watchers.append(on_change)
         for u in sorted(present):
             self.bus.callback_errors.wrap(on_change)(u, True)
+
+    def declare_done(self, uav: int) -> None:
+        with self.bus._lock:
+            self.bus._done.add(int(uav))
+            watchers = list(self.bus._done_watchers)
+        for w in watchers:
+            self.bus.callback_errors.wrap(w)(int(uav))
+
+    def watch_done(self, on_done: Callable[[int], None]) -> None:
+        with self.bus._lock:
+            present = sorted(self.bus._done)
+            self.bus._done_watchers.append(on_done)
+        for u in present:
+            self.bus.callback_errors.wrap(on_done)(u)
 
     def close(self) -> None:
         if self.closed:

@@ -4,6 +4,8 @@ Key space (``<run>`` is ``scenario.zenoh.run``, one chunk without ``/ * $ ? #``)
 
     fomuav/<run>/uav/<i>/state    state batches of UAV i (follower or leader), layout below
     fomuav/<run>/uav/<i>/alive    liveliness token of the process of UAV i
+    fomuav/<run>/uav/<i>/done     liveliness token declared when that process finished normally
+                                  (before it closes: "alive" then goes without a loss)
 
 Binary layout of one ``state`` message (little-endian, 24-byte header, then
 ``count`` records of 64 bytes; total ``24 + 64 * count`` bytes)::
@@ -70,6 +72,7 @@ __all__ = [
     "decode_batch",
     "state_key",
     "alive_key",
+    "done_key",
     "parse_uav_key",
     "ZenohEndpoints",
     "mesh_endpoints",
@@ -137,6 +140,11 @@ def state_key(run: str, uav: int) -> str:
 def alive_key(run: str, uav: int) -> str:
     """``fomuav/<run>/uav/<uav>/alive`` (liveliness token)."""
     return f"fomuav/{_check_run(run)}/uav/{int(uav)}/alive"
+
+
+def done_key(run: str, uav: int) -> str:
+    """``fomuav/<run>/uav/<uav>/done`` (liveliness token of a process that finished normally)."""
+    return f"fomuav/{_check_run(run)}/uav/{int(uav)}/done"
 
 
 def parse_uav_key(key: str) -> int:
@@ -332,6 +340,23 @@ class ZenohBus:
 
         sub = self.session.liveliness().declare_subscriber(
             f"fomuav/{self.run}/uav/*/alive", self.callback_errors.wrap(on_token), history=True
+        )
+        self._entities.append(sub)
+
+    def declare_done(self, uav: int) -> None:
+        self._entities.append(self.session.liveliness().declare_token(done_key(self.run, uav)))
+
+    def watch_done(self, on_done: Callable[[int], None]) -> None:
+        import zenoh  # noqa: PLC0415
+
+        put = zenoh.SampleKind.PUT
+
+        def on_token(sample) -> None:
+            if sample.kind == put:
+                on_done(parse_uav_key(str(sample.key_expr)))
+
+        sub = self.session.liveliness().declare_subscriber(
+            f"fomuav/{self.run}/uav/*/done", self.callback_errors.wrap(on_token), history=True
         )
         self._entities.append(sub)
 

@@ -1,0 +1,263 @@
+"""The follower controller process: one follower's controller between its vehicle (MAVLink) and
+its neighbours (zenoh).
+
+Per control step ``k`` (``t_k = k dt``), lockstep clock::
+
+    x, v      wait for the vehicle's LOCAL_POSITION_NED of step k (float32 on the wire, NEU here)
+    publish   (k, t_k, x, v) on fomuav/<run>/uav/<i>/state, batched floor(tau/dt) steps a message
+    wait      until every neighbour j's newest step covers t_k - tau_ij (no global barrier)
+    samples   neighbour j at query_time(k, dt, tau_ij) from its DelayedHistory (the one
+              interpolation; before t = 0 its step-0 sample), in Topology.neighbours order
+    e, ev     network.containment_errors with the controller's leader sign
+    u_c       make_controller(scenario, n=1).step(k, e, ev, x, v)
+    send      the setpoint of step k (scenario.controller.setpoint kind) + the step's signals
+
+At ``k = steps`` it reads the last telemetry, publishes it and computes ``e, ev`` (no control),
+as the in-process simulator records them. This is, operation for operation, what
+:func:`fomuav_link.sim.simulate` does with ``wire="mavlink"``, so the trajectories agree to the
+last bit when the arithmetic is the same.
+
+Real-time clock: the vehicle steps on the wall clock; the follower takes the newest telemetry
+(skipped steps are deadline misses), waits for neighbours at most ``rt_wait`` of a step, and
+otherwise evaluates a late neighbour at its newest sample (counted as ``late``).
+
+Outputs ``<out>/controller_<i>.npz``: ``k`` (K+1,), ``x``, ``v`` (K+1, 3) as read, ``e``, ``ev``
+(K+1, 3), ``s``, ``nn``, ``u_c`` (K, 3), ``m_hat`` (K,), ``step_wall`` (K+1,) wall time of each
+step's telemetry (s since the start), counters in ``stats_json``; written on every exit path.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fomuav_link.control import make_controller
+from fomuav_link.errors import NumericalError, ProcessLost
+from fomuav_link.network import DelayedHistory, Topology, containment_errors, query_time
+from fomuav_link.scenario import Scenario
+from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
+
+from .process import StopRequested, outgoing_delays, receivers_of
+from .vehicle_link import VehicleLink
+
+__all__ = ["FollowerStats", "Follower", "needed_step"]
+
+
+def needed_step(k: int, dt: float, delay_s: float) -> int:
+    """The newest neighbour step a receiver at step ``k`` needs for delay ``delay_s``:
+    ``k - m`` when ``delay/dt`` is (within 1e-9 of) a whole ``m``, else ``k - floor(delay/dt)``
+    (the later sample of the interpolation); never below 0."""
+    steps = delay_s / dt
+    m = round(steps)
+    if abs(steps - m) <= 1e-9 * max(1.0, abs(steps)):
+        return max(0, k - m)
+    return max(0, k - math.floor(steps))
+
+
+@dataclass
+class FollowerStats:
+    """Counters of one follower run (written into the npz and printed at the end)."""
+
+    uav: int
+    steps_done: int = -1
+    status: str = "starting"
+    message: str = ""
+    batch_size: int = 1
+    wait_neighbours_s: float = 0.0
+    wait_vehicle_s: float = 0.0
+    compute_s: float = 0.0
+    late_neighbour_samples: int = 0
+    deadline_misses: int = 0
+    callback_errors: int = 0
+    inbox_gaps: int = 0
+    lost_neighbours: list = field(default_factory=list)
+    latency: dict = field(default_factory=dict)
+    link: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+class Follower:
+    """One follower controller (no I/O in the constructor; :meth:`run` does the work).
+
+    Args:
+        scenario: the resolved scenario.
+        uav: this follower's global id.
+        bus: an open state bus (zenoh session) of this process.
+        link: the (unopened) :class:`VehicleLink` to its vehicle.
+        out_dir: where ``controller_<uav>.npz`` goes.
+        hold_lost: ``continue`` policy: a lost neighbour's last sample stands for later steps.
+        start_timeout: s to reach the vehicle and see every receiver alive.
+        step_timeout: s of wall time a lockstep wait may take before it is an error.
+        signals_every: send the controller signals to the vehicle every this many steps (0: never).
+    """
+
+    def __init__(self, scenario: Scenario, uav: int, bus, link: VehicleLink, out_dir: Path, *,
+                 hold_lost: bool = False, start_timeout: float = 30.0, step_timeout: float = 30.0,
+                 signals_every: int = 1, rt_wait: float = 0.5):
+        self.sc = scenario
+        self.uav = int(uav)
+        self.bus = bus
+        self.link = link
+        self.out_dir = Path(out_dir)
+        self.hold_lost = hold_lost
+        self.start_timeout = start_timeout
+        self.step_timeout = step_timeout
+        self.signals_every = int(signals_every)
+        self.realtime = scenario.clock.mode == "realtime"
+        self.rt_wait = rt_wait
+        self.stats = FollowerStats(uav=self.uav)
+
+    def _record_arrays(self, steps: int) -> dict[str, np.ndarray]:
+        K1 = steps + 1
+        return {
+            "k": np.arange(K1), "x": np.full((K1, 3), np.nan), "v": np.full((K1, 3), np.nan),
+            "e": np.full((K1, 3), np.nan), "ev": np.full((K1, 3), np.nan),
+            "s": np.full((steps, 3), np.nan), "nn": np.full((steps, 3), np.nan),
+            "u_c": np.full((steps, 3), np.nan), "m_hat": np.full(steps, np.nan),
+            "step_wall": np.full(K1, np.nan),
+        }
+
+    def run(self) -> FollowerStats:
+        """Connect, arm, run every step, write the log. Returns the stats (``status`` says how it ended)."""
+        sc, uav, st = self.sc, self.uav, self.stats
+        dt, steps = sc.clock.dt, sc.clock.steps
+        topo = Topology.from_scenario(sc)
+        links = topo.neighbours(uav)
+        senders = [ln.sender for ln in links]
+        receivers = set(receivers_of(topo, uav))
+        rec = self._record_arrays(steps)
+        wall0 = time.monotonic()
+        inbox = StateInbox(senders, hold_lost=self.hold_lost)
+        try:
+            hist = {ln.sender: DelayedHistory(dt, ln.delay_s + 4 * dt) for ln in links}
+            pending = {s: np.empty(0, dtype=STATE_DTYPE) for s in senders}
+            alive: set[int] = set()
+
+            def on_alive(u: int, up: bool) -> None:
+                if up:
+                    alive.add(u)
+                else:
+                    alive.discard(u)
+                    inbox.lose(u)
+                    if u in hist:
+                        st.lost_neighbours.append(u)
+
+            for s in senders:
+                self.bus.subscribe(s, inbox, measure_latency=self.realtime)
+            self.bus.watch_alive(on_alive)
+            ctrl = make_controller(sc, 1)
+            pub = BatchingPublisher(uav, self.bus.publisher(uav), batch_size_for(outgoing_delays(topo, uav), dt))
+            st.batch_size = pub.size
+            self.link.open()
+            self.link.connect(self.start_timeout)
+            self.bus.declare_alive(uav)
+            deadline = time.monotonic() + self.start_timeout
+            while not receivers <= alive:
+                if time.monotonic() > deadline:
+                    raise ProcessLost(f"follower {uav}: receivers {sorted(receivers - alive)} not alive "
+                                      f"after {self.start_timeout:.0f} s")
+                time.sleep(0.01)
+            self.link.arm(self.start_timeout)
+            st.status = "running"
+            leader_sign = ctrl.leader_sign
+            weights = [np.float64(ln.weight) for ln in links]
+            t_start = time.monotonic()
+            k = 0
+            while k <= steps:
+                t0 = time.monotonic()
+                k_read, x, v = self.link.wait_state(k, self.step_timeout, newest=self.realtime)
+                t1 = time.monotonic()
+                st.wait_vehicle_s += t1 - t0
+                if k_read != k:  # real time: the vehicle moved on while we worked
+                    st.deadline_misses += k_read - k
+                    k = k_read
+                    if k > steps:
+                        break
+                rec["step_wall"][k] = t1 - t_start
+                rec["x"][k], rec["v"][k] = x, v
+                pub.add(k, k * dt, x, v)
+                if k == steps:
+                    pub.flush(final=True)
+                needs = {ln.sender: needed_step(k, dt, ln.delay_s) for ln in links}
+                self._wait_neighbours(inbox, needs, t1, dt)
+                t2 = time.monotonic()
+                st.wait_neighbours_s += t2 - t1
+                samples = []
+                for ln, w in zip(links, weights):
+                    j = ln.sender
+                    h = hist[j]
+                    need = needs[j]
+                    buf = pending[j]
+                    fresh = inbox.drain(j)
+                    if fresh.size:
+                        buf = fresh if buf.size == 0 else np.concatenate((buf, fresh))
+                    take = int(np.searchsorted(buf["k"], need, side="right"))
+                    for r in buf[:take]:
+                        h.add(int(r["k"]), r["x"], r["v"])
+                    pending[j] = buf[take:]
+                    tq = query_time(k, dt, ln.delay_s)
+                    if not h.ready(tq):  # lost neighbour held, or a late one in real time
+                        st.late_neighbour_samples += 1
+                        tq = h.newest_step * dt
+                    xj, vj = h.at(tq)
+                    samples.append((w, ln.is_leader, xj[None, :], vj[None, :]))
+                e, ev = containment_errors(x[None, :], v[None, :], samples, leader_sign=leader_sign)
+                rec["e"][k], rec["ev"][k] = e[0], ev[0]
+                if k == steps:
+                    st.steps_done = k
+                    break
+                out = ctrl.step(k, e, ev, x[None, :], v[None, :])
+                u = out.u_c[0]
+                if not np.all(np.isfinite(u)):
+                    raise NumericalError(f"follower {uav}: commanded force became non-finite at step {k}")
+                frames = self.link.setpoint_frames(k, u)
+                if self.signals_every and k % self.signals_every == 0:
+                    frames += self.link.signal_frames(
+                        k, {"s": out.s[0], "e": e[0], "ev": ev[0], "nn": out.nn[0], "u_c": u},
+                        {"m_hat": float(out.m_hat[0])})
+                self.link.send(frames)
+                rec["s"][k], rec["nn"][k], rec["u_c"][k], rec["m_hat"][k] = out.s[0], out.nn[0], u, out.m_hat[0]
+                st.compute_s += time.monotonic() - t2
+                st.steps_done = k
+                k += 1
+            st.status, st.message = "completed", ""
+            self.bus.declare_done(uav)
+        except StopRequested as exc:
+            st.status, st.message = "interrupted", f"stopped by {exc}"
+        except Exception as exc:
+            st.status, st.message = "failed", f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            st.wall_s = time.monotonic() - wall0
+            st.callback_errors = self.bus.callback_errors.count
+            if self.bus.callback_errors.first:
+                st.message += f" (first callback error: {self.bus.callback_errors.first})"
+            st.inbox_gaps = inbox.gaps
+            latency = getattr(self.bus, "latency", None)
+            st.latency = latency.summary() if latency is not None else {}
+            st.link = asdict(self.link.stats)
+            self._write(rec)
+            self.link.close()
+        return st
+
+    def _wait_neighbours(self, inbox: StateInbox, needs: dict[int, int], t_read: float, dt: float) -> None:
+        if not self.realtime:
+            inbox.wait_for(needs, timeout=self.step_timeout)
+            return
+        try:
+            inbox.wait_for(needs, timeout=max(0.0, t_read + self.rt_wait * dt - time.monotonic()))
+        except TimeoutError:
+            pass  # evaluated at the newest samples, counted as late
+
+    def _write(self, rec: dict[str, np.ndarray]) -> Path:
+        path = self.out_dir / f"controller_{self.uav}.npz"
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, **rec, stats_json=np.array(json.dumps(asdict(self.stats))))
+        tmp.replace(path)
+        return path
+

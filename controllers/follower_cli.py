@@ -1,0 +1,63 @@
+"""``fomuav controller``: run one follower controller process (see controllers/follower.py).
+
+    fomuav controller --id I --scenario FILE [--out DIR] [--zenoh-config FILE]
+
+Exit status: 0 completed, 1 failed (message on stderr), 130 stopped by SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from fomuav_link.errors import ConfigError
+
+from .follower import Follower
+from .process import (
+    StopRequested,
+    add_process_arguments,
+    install_stop_handlers,
+    load_process_scenario,
+    open_uav_bus,
+    set_batch_scheduling,
+)
+from .vehicle_link import VehicleLink
+
+__all__ = ["add_arguments", "main"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_process_arguments(parser, "follower")
+    parser.add_argument("--signals-every", type=int, default=1,
+                        help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never")
+    parser.add_argument("--step-timeout", type=float, default=30.0,
+                        help="wall s a lockstep wait may take before the process gives up (default 30)")
+
+
+def main(args) -> int:
+    install_stop_handlers()
+    if not args.no_sched_batch:
+        set_batch_scheduling()
+    sc, out = load_process_scenario(args)
+    from fomuav_link.network import Topology  # noqa: PLC0415
+
+    if args.id not in sc.follower_ids:
+        raise ConfigError(f"--id: {args.id} is not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})")
+    veh = sc.vehicle_of(args.id)
+    key = bytes.fromhex(sc.sitl.signing_key) if sc.sitl.signing_key else None
+    link = VehicleLink(args.id, (sc.sitl.host, sc.sitl.base_port + args.id), sc.clock.dt, sc.controller.setpoint,
+                       veh.m_u, sc.model.g, veh.max_thrust, signing_key=key)
+    topo = Topology.from_scenario(sc)
+    try:
+        with open_uav_bus(sc, topo, args.id, args.zenoh_config, args.lease_ms) as bus:
+            follower = Follower(sc, args.id, bus, link, out, hold_lost=sc.run.on_process_loss == "continue",
+                                start_timeout=sc.run.start_timeout, step_timeout=args.step_timeout,
+                                signals_every=args.signals_every)
+            stats = follower.run()
+    except StopRequested as exc:
+        print(f"fomuav controller {args.id}: stopped by {exc}", file=sys.stderr)
+        return 130
+    print(f"fomuav controller {args.id}: {stats.status} at step {stats.steps_done}; "
+          f"wait vehicle {stats.wait_vehicle_s:.2f} s, neighbours {stats.wait_neighbours_s:.2f} s, "
+          f"compute {stats.compute_s:.2f} s; callback errors {stats.callback_errors} {stats.message}", flush=True)
+    return 0 if stats.status == "completed" else (130 if stats.status == "interrupted" else 1)

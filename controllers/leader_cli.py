@@ -1,0 +1,55 @@
+"""``fomuav leader``: run one leader process (see controllers/leader.py).
+
+    fomuav leader --id K --scenario FILE [--out DIR] [--zenoh-config FILE]
+
+Exit status: 0 completed, 1 failed, 130 stopped by SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from fomuav_link.errors import ConfigError
+
+from .leader import LeaderProcess
+from .process import (
+    StopRequested,
+    add_process_arguments,
+    install_stop_handlers,
+    load_process_scenario,
+    open_uav_bus,
+    set_batch_scheduling,
+)
+
+__all__ = ["add_arguments", "main"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_process_arguments(parser, "leader")
+    parser.add_argument("--linger", type=float, default=0.5,
+                        help="s to keep the session open after the last batch so it reaches everyone (default 0.5)")
+
+
+def main(args) -> int:
+    install_stop_handlers()
+    if not args.no_sched_batch:
+        set_batch_scheduling()
+    sc, out = load_process_scenario(args)
+    from fomuav_link.network import Topology  # noqa: PLC0415
+
+    if args.id not in sc.leader_ids:
+        raise ConfigError(f"--id: {args.id} is not a leader of scenario {sc.name} (leaders {list(sc.leader_ids)})")
+    topo = Topology.from_scenario(sc)
+    try:
+        with open_uav_bus(sc, topo, args.id, args.zenoh_config, args.lease_ms) as bus:
+            stats = LeaderProcess(sc, args.id, bus, out, start_timeout=sc.run.start_timeout).run()
+            if stats.status == "completed":
+                time.sleep(args.linger)
+    except StopRequested as exc:
+        print(f"fomuav leader {args.id}: stopped by {exc}", file=sys.stderr)
+        return 130
+    print(f"fomuav leader {args.id}: {stats.status} at step {stats.steps_done}, {stats.messages} messages, "
+          f"{stats.wall_s:.2f} s {stats.message}", flush=True)
+    return 0 if stats.status == "completed" else (130 if stats.status == "interrupted" else 1)

@@ -1,0 +1,270 @@
+"""A controller's MAVLink link to its vehicle: handshake, arming, lockstep telemetry, setpoints.
+
+Built on :class:`fomuav_link.transport.mavlink_endpoint.MavlinkEndpoint` (one UDP socket, the
+fast codec for the hot messages, signing when the scenario has a key). The controller is a
+MAVLink peer of its vehicle (system id ``uav + 1``, component 1) with system id 255 and
+component 190 (a companion computer / ground station id, as offboard controllers use).
+
+Lockstep (docs/ARCHITECTURE.md): the vehicle at step ``k`` sends LOCAL_POSITION_NED with
+``time_boot_ms = round(k dt 1000)``; :meth:`VehicleLink.wait_state` blocks (``select``, never
+busy-waiting) until that message is in and returns position and velocity in NEU, float64
+holding the float32 wire values exactly. :meth:`VehicleLink.send_setpoint` sends the step's
+setpoint, stamped with the same ``time_boot_ms``, and in the same UDP datagram the step's
+controller signals (DEBUG_VECT ``s``, ``e``, ``ev``, ``nn``, ``u_c`` and NAMED_VALUE_FLOAT
+``m_hat``), so they land in the vehicle's .tlog at no extra wake-up. Those two messages are
+encoded here by hand (struct + CRC), byte-identical to pymavlink (tested).
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from fomuav_link.errors import ProtocolError, TransportError
+from fomuav_link.transport import mavlink_codec as codec
+from fomuav_link.transport import wire
+from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
+
+__all__ = [
+    "CONTROLLER_SYSID",
+    "CONTROLLER_COMPID",
+    "TYPE_MASK_FORCE",
+    "TYPE_MASK_ACCELERATION",
+    "TYPE_MASK_ATTITUDE",
+    "encode_debug_vect",
+    "encode_named_value_float",
+    "time_boot_ms",
+    "VehicleLink",
+    "LinkStats",
+]
+
+CONTROLLER_SYSID = 255
+CONTROLLER_COMPID = 190
+# POSITION_TARGET_TYPEMASK: ignore position (1|2|4), velocity (8|16|32), yaw (1024), yaw rate (2048)
+TYPE_MASK_ACCELERATION = 1 | 2 | 4 | 8 | 16 | 32 | 1024 | 2048
+TYPE_MASK_FORCE = TYPE_MASK_ACCELERATION | 512  # POSITION_TARGET_TYPEMASK_FORCE_SET
+TYPE_MASK_ATTITUDE = 1 | 2 | 4  # ATTITUDE_TARGET_TYPEMASK: ignore body rates
+MAV_FRAME_LOCAL_NED = 1
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_RESULT_ACCEPTED = 0
+
+_MSG_DEBUG_VECT, _CRC_DEBUG_VECT = 250, 49
+_MSG_NAMED_VALUE_FLOAT, _CRC_NAMED_VALUE_FLOAT = 251, 170
+_DEBUG_VECT = struct.Struct("<Q3f10s")
+_NAMED_VALUE_FLOAT = struct.Struct("<If10s")
+_HDR = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+def _frame2(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
+    """An unsigned MAVLink 2 frame (payload zero-truncated as pymavlink does)."""
+    n = len(payload)
+    while n > 1 and payload[n - 1] == 0:
+        n -= 1
+    body = _HDR.pack(0xFD, n, 0, 0, seq & 0xFF, sysid, compid, msg_id & 0xFFFF, msg_id >> 16) + payload[:n]
+    return body + _CRC.pack(codec.crc16(body[1:] + bytes((crc_extra,))))
+
+
+def encode_debug_vect(seq: int, sysid: int, compid: int, name: bytes, time_usec: int, x, y, z) -> bytes:
+    """DEBUG_VECT frame (``name`` up to 10 bytes; x, y, z rounded to float32)."""
+    return _frame2(_MSG_DEBUG_VECT, _CRC_DEBUG_VECT, _DEBUG_VECT.pack(time_usec, x, y, z, name), seq, sysid, compid)
+
+
+def encode_named_value_float(seq: int, sysid: int, compid: int, name: bytes, time_boot_ms: int, value) -> bytes:
+    """NAMED_VALUE_FLOAT frame (``name`` up to 10 bytes, ``value`` rounded to float32)."""
+    return _frame2(_MSG_NAMED_VALUE_FLOAT, _CRC_NAMED_VALUE_FLOAT, _NAMED_VALUE_FLOAT.pack(time_boot_ms, value, name),
+                   seq, sysid, compid)
+
+
+def time_boot_ms(k: int, dt: float) -> int:
+    """The stamp of step ``k``: ``round(k dt 1000)`` ms."""
+    return int(round(k * dt * 1000.0))
+
+
+@dataclass
+class LinkStats:
+    """Counters of one controller's link: telemetry messages read, stale ones skipped (another
+    step's stamp), failsafe notices (STATUSTEXT) seen, setpoints sent, wall time blocked on
+    telemetry (s)."""
+
+    telemetry: int = 0
+    stale: int = 0
+    skipped_steps: int = 0
+    failsafe_notices: int = 0
+    setpoints: int = 0
+    wait_s: float = 0.0
+
+
+class VehicleLink:
+    """The MAVLink side of one controller process (no I/O before :meth:`open`).
+
+    Args:
+        uav: the vehicle's global id (system id ``uav + 1``).
+        address: (host, port) of the vehicle's endpoint.
+        dt: control step, s (stamps are ``round(k dt 1000)`` ms).
+        setpoint: ``force``, ``acceleration`` or ``attitude`` (scenario.controller.setpoint).
+        m_u: airframe mass known to the vehicle's autopilot, kg (acceleration setpoints).
+        g: gravity, m/s^2.
+        max_thrust: the vehicle's thrust at normalised thrust 1, N (attitude setpoints).
+        signing_key: 32-byte MAVLink 2 signing key or None.
+    """
+
+    def __init__(self, uav: int, address: tuple[str, int], dt: float, setpoint: str, m_u: float, g: float,
+                 max_thrust: float, signing_key: bytes | None = None):
+        if setpoint not in wire.SETPOINT_KINDS:
+            raise ValueError(f"controller.setpoint: must be one of {wire.SETPOINT_KINDS}, got {setpoint!r}")
+        self.uav = int(uav)
+        self.target = self.uav + 1
+        self.address = (address[0], int(address[1]))
+        self.dt = float(dt)
+        self.kind = setpoint
+        self.m_u, self.g, self.max_thrust = float(m_u), float(g), float(max_thrust)
+        self.ep = MavlinkEndpoint(CONTROLLER_SYSID, CONTROLLER_COMPID, remotes=[self.address],
+                                  signing_key=signing_key)
+        self.stats = LinkStats()
+        self.statustext: list[str] = []
+        self._fast = signing_key is None
+
+    # ------------------------------------------------------------------ life cycle
+
+    def open(self) -> VehicleLink:
+        self.ep.open()
+        return self
+
+    def close(self) -> None:
+        self.ep.close()
+
+    def __enter__(self) -> VehicleLink:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _heartbeat(self) -> None:
+        # MAV_TYPE_ONBOARD_CONTROLLER (18), MAV_AUTOPILOT_INVALID (8)
+        self.ep.send(self.ep.mav.heartbeat_encode(18, 8, 0, 0, 4))
+
+    def _note(self, r) -> None:
+        if r.name == "STATUSTEXT":
+            text = r.msg.text if isinstance(r.msg.text, str) else r.msg.text.decode(errors="replace")
+            self.statustext.append(text)
+            if "failsafe" in text.lower():
+                self.stats.failsafe_notices += 1
+
+    def connect(self, timeout: float) -> None:
+        """Send HEARTBEATs until the vehicle's HEARTBEAT comes back (the vehicle now knows us)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self._heartbeat()
+            if self.ep.wait(0.2):
+                for r in self.ep.receive():
+                    self._note(r)
+                    if r.name == "HEARTBEAT" and r.sysid == self.target:
+                        return
+        raise TransportError(f"vehicle {self.uav} at udp {self.address[0]}:{self.address[1]}: "
+                             f"no HEARTBEAT within {timeout:.0f} s")
+
+    def arm(self, timeout: float) -> None:
+        """COMMAND_LONG arm, repeated every 0.5 s until COMMAND_ACK (accepted) comes back."""
+        deadline = time.monotonic() + timeout
+        msg = self.ep.mav.command_long_encode(self.target, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        while time.monotonic() < deadline:
+            self.ep.send(msg)
+            until = time.monotonic() + 0.5
+            while time.monotonic() < until:
+                if not self.ep.wait(max(0.0, until - time.monotonic())):
+                    break
+                for r in self.ep.receive():
+                    self._note(r)
+                    if r.name == "COMMAND_ACK" and r.msg.command == MAV_CMD_COMPONENT_ARM_DISARM:
+                        if r.msg.result != MAV_RESULT_ACCEPTED:
+                            raise ProtocolError(f"vehicle {self.uav} refused to arm (MAV_RESULT {r.msg.result})")
+                        return
+        raise TransportError(f"vehicle {self.uav}: no COMMAND_ACK to arming within {timeout:.0f} s")
+
+    # ------------------------------------------------------------------ lockstep
+
+    def wait_state(self, k: int, timeout: float, newest: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
+        """``(k_read, x (3,), v (3,))`` NEU from the LOCAL_POSITION_NED of step ``k``.
+
+        Lockstep (``newest=False``): exactly step ``k``; other stamps are counted as stale.
+        Real time (``newest=True``): the newest telemetry stamped ``>= k`` (skipped steps counted).
+        Raises TransportError after ``timeout`` s without it.
+        """
+        want = time_boot_ms(k, self.dt)
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+        found = None
+        while True:
+            for r in self.ep.receive():
+                if r.msg_id == codec.MSG_LOCAL_POSITION_NED and r.sysid == self.target:
+                    m = r.msg
+                    self.stats.telemetry += 1
+                    if m.time_boot_ms == want or (newest and m.time_boot_ms > want):
+                        if found is None or m.time_boot_ms > found.time_boot_ms:
+                            found = m
+                    else:
+                        self.stats.stale += 1
+                else:
+                    self._note(r)
+            if found is not None:
+                break
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TransportError(f"vehicle {self.uav}: no telemetry of step {k} ({want} ms) within {timeout:.0f} s")
+            self.ep.wait(min(left, 1.0))
+        self.stats.wait_s += time.monotonic() - t0
+        k_read = k
+        if found.time_boot_ms != want:
+            k_read = int(round(found.time_boot_ms / (self.dt * 1000.0)))
+            self.stats.skipped_steps += k_read - k
+        x = np.array((found.x, found.y, -found.z))
+        v = np.array((found.vx, found.vy, -found.vz))
+        return k_read, x, v
+
+    def setpoint_frames(self, k: int, u_c: np.ndarray) -> bytes:
+        """The frame carrying force ``u_c`` (3,) N NEU for step ``k`` as this link's setpoint kind."""
+        ms = time_boot_ms(k, self.dt)
+        ep = self.ep
+        if self.kind == "attitude":
+            q, thrust = wire.force_to_attitude(u_c, self.max_thrust)
+            msg = ep.mav.set_attitude_target_encode(ms, self.target, 1, TYPE_MASK_ATTITUDE, [float(c) for c in q],
+                                                    0.0, 0.0, 0.0, thrust)
+            return ep.pack(msg)
+        if self.kind == "force":
+            a, mask = u_c, TYPE_MASK_FORCE
+        else:
+            a, mask = wire.force_to_acceleration(u_c, self.m_u, self.g), TYPE_MASK_ACCELERATION
+        values = (ms, self.target, 1, MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                  float(a[0]), float(a[1]), -float(a[2]), 0.0, 0.0)
+        return ep.pack_hot(codec.MSG_SET_POSITION_TARGET_LOCAL_NED, values)
+
+    def signal_frames(self, k: int, signals: dict[str, np.ndarray], scalars: dict[str, float]) -> bytes:
+        """DEBUG_VECT frames of the (3,) ``signals`` and NAMED_VALUE_FLOAT of the ``scalars``, stamped
+        with step ``k`` (unsigned fast encoding, or pymavlink when signing)."""
+        ms = time_boot_ms(k, self.dt)
+        usec = ms * 1000
+        ep = self.ep
+        out = []
+        for name, vec in signals.items():
+            if self._fast:
+                out.append(encode_debug_vect(ep.seq, ep.system_id, ep.component_id, name.encode(), usec,
+                                             float(vec[0]), float(vec[1]), float(vec[2])))
+                ep.seq = (ep.seq + 1) & 0xFF
+            else:
+                out.append(ep.pack(ep.mav.debug_vect_encode(name.encode(), usec, *map(float, vec))))
+        for name, val in scalars.items():
+            if self._fast:
+                out.append(encode_named_value_float(ep.seq, ep.system_id, ep.component_id, name.encode(), ms, float(val)))
+                ep.seq = (ep.seq + 1) & 0xFF
+            else:
+                out.append(ep.pack(ep.mav.named_value_float_encode(ms, name.encode(), float(val))))
+        return b"".join(out)
+
+    def send(self, frames: bytes) -> None:
+        """Send already packed frames to the vehicle in one datagram."""
+        self.ep.send_raw(frames)
+        self.stats.setpoints += 1
