@@ -1,0 +1,386 @@
+"""A small UDP MAVLink 2 endpoint with a peer table: one socket, one system/component id.
+
+Used by the SITL vehicles (a vehicle binds ``host:base_port + i`` and answers whoever writes to
+it) and by controller processes (bind an ephemeral port and name the vehicle as a ``remote``).
+
+API (everything non-blocking; wait with :meth:`MavlinkEndpoint.wait` or ``select`` on
+:meth:`~MavlinkEndpoint.fileno`)::
+
+    ep = MavlinkEndpoint(system_id=1, component_id=1, bind=("127.0.0.1", 14540),
+                         remotes=[("127.0.0.1", 14550)], peer_timeout=5.0,
+                         signing_key=None, tlog=TlogWriter(path), clock_us=None)
+    with ep:                                   # open(): socket bound, tlog opened
+        for r in ep.receive():                 # drain the socket -> list[Received]
+            r.name, r.msg, r.sysid, r.compid, r.addr, r.signed
+        ep.send(ep.mav.heartbeat_encode(...))  # any pymavlink message, to every destination
+        ep.send_hot(MSG_LOCAL_POSITION_NED, (ms, x, y, z, vx, vy, vz))   # fast path
+        ep.rejected                            # Counter: reason -> datagrams/frames dropped
+
+Receiving, per datagram: frames are cut (:func:`~fomuav_link.transport.mavlink_codec.split_frames`),
+each frame's message id must be in the dialect (``common``) and its CRC must match; a frame that
+passes is appended to the tlog (timestamp from ``clock_us``), then, with signing on, must be
+signed with the key and carry a timestamp newer than the last one of its stream (link id,
+system, component); then it is decoded (hot messages by the fast codec into named tuples with
+pymavlink's field names, everything else by pymavlink) and its sender becomes a peer. Anything
+else is dropped and counted in ``rejected`` under one of :data:`REJECT_REASONS`:
+
+    malformed           bytes that are not a MAVLink frame (or a payload pymavlink cannot unpack)
+    truncated           a frame shorter than its header says
+    incompatible_flags  MAVLink 2 incompat flags we do not know
+    unknown_message     a message id not in the dialect
+    bad_crc             checksum mismatch
+    unsigned            an unsigned frame while signing is on
+    bad_signature       a signature that does not match the key
+    replayed            a signature timestamp not newer than its stream's last one
+
+Sending: ``send`` packs a pymavlink message with this endpoint's sequence number (and signs it
+when a key is set); ``send_hot`` uses the hand-written codec (byte-identical, unsigned) unless
+signing is on, then pymavlink. Every packet sent is written once to the tlog and sent to every
+destination: the live peers (addresses that sent a valid frame within ``peer_timeout`` s; call
+:meth:`expire_peers` now and then) and the fixed ``remotes`` (``--out`` endpoints, or the
+vehicle a controller talks to), or only to ``to=`` when given.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import select
+import socket
+import struct
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from ..errors import ConfigError, TransportError
+from . import mavlink_codec as codec
+from .tlog import TlogWriter
+
+__all__ = [
+    "REJECT_REASONS",
+    "Received",
+    "MavlinkEndpoint",
+    "parse_udp_url",
+    "signing_timestamp_now",
+]
+
+REJECT_REASONS = (
+    codec.REASON_MALFORMED,
+    codec.REASON_TRUNCATED,
+    codec.REASON_INCOMPATIBLE,
+    "unknown_message",
+    "bad_crc",
+    "unsigned",
+    "bad_signature",
+    "replayed",
+)
+
+_CRC_EXTRA = {mid: cls.crc_extra for mid, cls in mavlink2.mavlink_map.items()}
+_SIG_TS = struct.Struct("<IH")
+_SIGNING_EPOCH = 1_420_070_400  # 2015-01-01T00:00:00Z, MAVLink signing timestamps count 10 us from here
+Address = tuple[str, int]
+
+
+def signing_timestamp_now() -> int:
+    """The current MAVLink signing timestamp: units of 10 us since 2015-01-01 UTC."""
+    return int((time.time() - _SIGNING_EPOCH) * 100_000)
+
+
+def parse_udp_url(url: str) -> Address:
+    """``udp:HOST:PORT`` (or ``udpout:``/``HOST:PORT``) -> ``(host, port)``; ConfigError names it."""
+    text = url
+    for prefix in ("udpout:", "udp:"):
+        if text.startswith(prefix):
+            text = text[len(prefix) :]
+            break
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"--out: expected udp:HOST:PORT, got {url!r}")
+    return host, int(port)
+
+
+@dataclass(frozen=True, slots=True)
+class Received:
+    """One accepted message: ``msg`` (a codec named tuple or a pymavlink message; both have the
+    pymavlink field names and ``get_type()``), its ``name``/``msg_id``, the sender's ``sysid``/
+    ``compid``, the UDP ``addr`` it came from, whether it was ``signed``, and the ``raw`` frame."""
+
+    msg: object
+    msg_id: int
+    name: str
+    sysid: int
+    compid: int
+    addr: Address
+    signed: bool
+    raw: bytes
+
+
+class MavlinkEndpoint:
+    """One UDP socket speaking MAVLink 2 as ``system_id``/``component_id``.
+
+    Parameters: ``bind`` (host, port) to listen on (``None``: an ephemeral port on the first
+    remote's host or 127.0.0.1); ``remotes`` fixed destinations that always get what is sent;
+    ``peer_timeout`` s after which a silent peer is dropped; ``signing_key`` 32 bytes (or None);
+    ``link_id`` of our signed stream; ``tlog`` a :class:`TlogWriter` (opened/closed with the
+    endpoint) or None; ``clock_us`` a callable giving the tlog timestamp in us (default: wall
+    clock); ``rcvbuf`` the socket receive buffer requested, bytes. No I/O before :meth:`open`.
+    """
+
+    def __init__(
+        self,
+        system_id: int,
+        component_id: int = 1,
+        *,
+        bind: Address | None = None,
+        remotes: Iterable[Address] = (),
+        peer_timeout: float = 5.0,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
+        tlog: TlogWriter | None = None,
+        clock_us: Callable[[], int] | None = None,
+        rcvbuf: int = 1 << 21,
+    ):
+        if not 1 <= system_id <= 255:
+            raise ConfigError(f"system_id must be 1..255, got {system_id}")
+        if not 0 <= component_id <= 255:
+            raise ConfigError(f"component_id must be 0..255, got {component_id}")
+        if signing_key is not None and len(signing_key) != 32:
+            raise ConfigError(f"signing_key must be 32 bytes, got {len(signing_key)}")
+        if peer_timeout <= 0:
+            raise ConfigError(f"peer_timeout must be > 0 s, got {peer_timeout}")
+        self.system_id = system_id
+        self.component_id = component_id
+        self.bind_address = bind
+        self.remotes: tuple[Address, ...] = tuple(remotes)
+        self.peer_timeout = float(peer_timeout)
+        self.signing_key = signing_key
+        self.tlog = tlog
+        self.clock_us = clock_us or (lambda: time.time_ns() // 1000)
+        self.rcvbuf = rcvbuf
+        #: pymavlink protocol object: use its ``*_encode`` methods to build messages to :meth:`send`.
+        self.mav = mavlink2.MAVLink(None, system_id, component_id)
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.link_id = link_id
+            self.mav.signing.sign_outgoing = True
+        self._decoder = mavlink2.MAVLink(None, 0, 0)  # no key: signatures are checked here
+        self._sock: socket.socket | None = None
+        self._peers: dict[Address, float] = {}
+        self._dests: tuple[Address, ...] = self.remotes
+        self._streams: dict[tuple[int, int, int], int] = {}
+        self.seq = 0
+        #: reason -> count of dropped datagrams/frames (see the module docstring).
+        self.rejected: Counter[str] = Counter()
+        #: every address that was ever a peer -> number of accepted frames from it.
+        self.peers_seen: Counter[Address] = Counter()
+        self.peers_dropped = 0
+        self.frames_in = 0
+        self.frames_out = 0
+        self.send_errors = 0
+
+    # ----------------------------------------------------------------- life cycle
+
+    def open(self) -> "MavlinkEndpoint":
+        """Bind the socket (non-blocking) and open the tlog."""
+        if self._sock is not None:
+            return self
+        host = self.bind_address[0] if self.bind_address else (self.remotes[0][0] if self.remotes else "127.0.0.1")
+        port = self.bind_address[1] if self.bind_address else 0
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.rcvbuf)
+            sock.bind((host, port))
+        except OSError as exc:
+            sock.close()
+            raise TransportError(f"cannot bind MAVLink UDP endpoint {host}:{port}: {exc}") from None
+        sock.setblocking(False)
+        self._sock = sock
+        if self.signing_key is not None:
+            self.mav.signing.timestamp = signing_timestamp_now()
+        if self.tlog is not None:
+            self.tlog.open()
+        return self
+
+    def close(self) -> None:
+        """Close the socket and the tlog (idempotent)."""
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+        if self.tlog is not None:
+            self.tlog.close()
+
+    def __enter__(self) -> "MavlinkEndpoint":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def fileno(self) -> int:
+        return self._require().fileno()
+
+    @property
+    def address(self) -> Address:
+        """The bound (host, port)."""
+        return self._require().getsockname()
+
+    def _require(self) -> socket.socket:
+        if self._sock is None:
+            raise TransportError("MAVLink endpoint is not open (call open() or use it in a with block)")
+        return self._sock
+
+    # ----------------------------------------------------------------- peers
+
+    @property
+    def peers(self) -> tuple[Address, ...]:
+        """Live peers (addresses that sent a valid frame within ``peer_timeout``)."""
+        return tuple(self._peers)
+
+    @property
+    def destinations(self) -> tuple[Address, ...]:
+        """Where :meth:`send` goes: the remotes, then the live peers."""
+        return self._dests
+
+    def expire_peers(self, now: float | None = None) -> list[Address]:
+        """Drop peers silent for ``peer_timeout`` s (monotonic clock); returns the dropped ones."""
+        now = time.monotonic() if now is None else now
+        gone = [a for a, seen in self._peers.items() if now - seen > self.peer_timeout]
+        for a in gone:
+            del self._peers[a]
+        if gone:
+            self.peers_dropped += len(gone)
+            self._rebuild_dests()
+        return gone
+
+    def _touch(self, addr: Address, now: float) -> None:
+        known = addr in self._peers
+        self._peers[addr] = now
+        self.peers_seen[addr] += 1
+        if not known:
+            self._rebuild_dests()
+
+    def _rebuild_dests(self) -> None:
+        self._dests = self.remotes + tuple(a for a in self._peers if a not in self.remotes)
+
+    # ----------------------------------------------------------------- receiving
+
+    def wait(self, timeout: float | None) -> bool:
+        """Block up to ``timeout`` s (None: forever) until a datagram is readable."""
+        r, _, _ = select.select([self._require()], [], [], timeout)
+        return bool(r)
+
+    def receive(self, max_datagrams: int = 512, now: float | None = None) -> list[Received]:
+        """Read every datagram waiting (at most ``max_datagrams``) and return the accepted messages."""
+        sock = self._require()
+        now = time.monotonic() if now is None else now
+        out: list[Received] = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP errors surfaced on some platforms: not a datagram
+                self.rejected["socket_error"] += 1
+                break
+            out.extend(self.feed(data, addr, now))
+        return out
+
+    def reject(self, reason: str, n: int = 1) -> None:
+        """Count ``n`` dropped messages under ``reason`` (applications add their own reasons)."""
+        self.rejected[reason] += n
+
+    def feed(self, datagram: bytes, addr: Address, now: float | None = None) -> list[Received]:
+        """Decode one datagram from ``addr`` (no socket involved): the accepted messages."""
+        frames, error = codec.split_frames(datagram)
+        if error is not None:
+            self.rejected[error] += 1
+        out = []
+        for frame in frames:
+            r = self._accept(frame, addr)
+            if r is not None:
+                out.append(r)
+        if out:
+            self._touch(addr, time.monotonic() if now is None else now)
+        return out
+
+    def _accept(self, frame: codec.Frame, addr: Address) -> Received | None:
+        crc_extra = _CRC_EXTRA.get(frame.msg_id)
+        if crc_extra is None:
+            self.rejected["unknown_message"] += 1
+            return None
+        if not codec.crc_ok(frame, crc_extra):
+            self.rejected["bad_crc"] += 1
+            return None
+        if self.tlog is not None:
+            self.tlog.write(self.clock_us(), frame.raw)
+        if self.signing_key is not None and not self._signature_ok(frame):
+            return None
+        msg = codec.decode_hot(frame) if frame.version == 2 else None
+        if msg is None:
+            try:
+                msg = self._decoder.decode(bytearray(frame.raw))
+            except Exception:  # pymavlink raises MAVError or struct.error on unpackable payloads
+                self.rejected[codec.REASON_MALFORMED] += 1
+                return None
+            name = msg.get_type()
+        else:
+            name = msg.MSG_NAME
+        self.frames_in += 1
+        return Received(msg, frame.msg_id, name, frame.sysid, frame.compid, addr, frame.signed, frame.raw)
+
+    def _signature_ok(self, frame: codec.Frame) -> bool:
+        if not frame.signed:
+            self.rejected["unsigned"] += 1
+            return False
+        raw = frame.raw
+        if hashlib.sha256(self.signing_key + raw[:-6]).digest()[:6] != raw[-6:]:
+            self.rejected["bad_signature"] += 1
+            return False
+        lo, hi = _SIG_TS.unpack_from(raw, len(raw) - 12)
+        ts = lo | (hi << 32)
+        key = (raw[-13], frame.sysid, frame.compid)
+        last = self._streams.get(key)
+        if (last is not None and ts <= last) or (last is None and ts + 6_000_000 < self.mav.signing.timestamp):
+            self.rejected["replayed"] += 1
+            return False
+        self._streams[key] = ts
+        return True
+
+    # ----------------------------------------------------------------- sending
+
+    def pack(self, msg) -> bytes:
+        """Bytes of pymavlink message ``msg`` with our next sequence number (signed if keyed)."""
+        self.mav.seq = self.seq
+        buf = msg.pack(self.mav)
+        self.seq = (self.seq + 1) & 0xFF
+        return bytes(buf)
+
+    def pack_hot(self, msg_id: int, values) -> bytes:
+        """Bytes of hot message ``msg_id`` (values in XML field order): the fast codec when unsigned."""
+        if self.signing_key is not None:
+            return self.pack(mavlink2.mavlink_map[msg_id](*values))
+        buf = codec.encode(msg_id, self.seq, self.system_id, self.component_id, values)
+        self.seq = (self.seq + 1) & 0xFF
+        return buf
+
+    def send(self, msg, to: Address | None = None) -> bytes:
+        """Pack and send a pymavlink message; returns the bytes sent."""
+        return self.send_raw(self.pack(msg), to)
+
+    def send_hot(self, msg_id: int, values, to: Address | None = None) -> bytes:
+        """Pack and send a hot message (see :data:`~fomuav_link.transport.mavlink_codec.HOT_MESSAGES`)."""
+        return self.send_raw(self.pack_hot(msg_id, values), to)
+
+    def send_raw(self, buf: bytes, to: Address | None = None) -> bytes:
+        """Log ``buf`` (one whole frame) to the tlog once and send it to ``to`` or every destination."""
+        sock = self._require()
+        if self.tlog is not None:
+            self.tlog.write(self.clock_us(), buf)
+        self.frames_out += 1
+        for addr in (to,) if to is not None else self._dests:
+            try:
+                sock.sendto(buf, addr)
+            except OSError:  # full send buffer, unreachable host: counted, never fatal
+                self.send_errors += 1
+        return buf

@@ -1,0 +1,120 @@
+"""``fomuav sitl``: run SITL vehicles that speak MAVLink 2 (one process, one or several vehicles).
+
+Examples::
+
+    fomuav sitl --ids 0-9                         # Example 2's followers on 14540..14549
+    fomuav sitl --id 3 --out udp:127.0.0.1:14600  # one vehicle, telemetry pushed to a listener
+    fomuav sitl --ids 0,1 --clock realtime --signing-key 00ff...  (64 hex digits)
+
+Order of precedence: the scenario file, then the flags. Exit 0 on SIGINT/SIGTERM (logs
+written), 1 if the plant diverged, 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fomuav_link.errors import ConfigError
+from fomuav_link.scenario import load_scenario
+from fomuav_link.transport.mavlink_endpoint import parse_udp_url
+
+from .emulator import Emulator, EmulatorConfig, ExitStatus
+from .plants import make_plant, parse_plant_spec
+
+__all__ = ["add_arguments", "main", "parse_ids"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the flags of ``fomuav sitl``."""
+    who = parser.add_mutually_exclusive_group(required=True)
+    who.add_argument("--id", type=int, help="host this one vehicle (global follower id)")
+    who.add_argument("--ids", help="host these vehicles: '0-11', '0,2,5' or 'all' (every follower)")
+    parser.add_argument("--scenario", default=None, help="scenario TOML file or built-in name (default example2)")
+    parser.add_argument("--host", default=None, help="address to bind (default scenario.sitl.host)")
+    parser.add_argument("--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)")
+    parser.add_argument("--clock", choices=("lockstep", "realtime"), default=None, help="default scenario.clock.mode")
+    parser.add_argument("--plant", default="python", help="'python' (default) or 'fmu:PATH' (an FMU with the plant's ports)")
+    parser.add_argument("--log-dir", default="sitl_logs", help="where .tlog, .npz and summaries go (default ./sitl_logs)")
+    parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (default scenario.sitl.signing_key)")
+    parser.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT", help="also send telemetry here unprompted (repeatable)")
+    parser.add_argument("--steps", type=int, default=None, help="control steps to run (default scenario duration / dt)")
+
+
+def parse_ids(text: str, follower_ids: tuple[int, ...]) -> tuple[int, ...]:
+    """'0-3,7' -> (0, 1, 2, 3, 7); 'all' -> every follower; ConfigError names --ids."""
+    if text.strip() == "all":
+        return tuple(follower_ids)
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                a, b = part.split("-", 1)
+                if int(b) < int(a):
+                    raise ValueError
+                ids.extend(range(int(a), int(b) + 1))
+            else:
+                ids.append(int(part))
+    except ValueError:
+        raise ConfigError(f"--ids: expected a list like '0-11' or '0,2,5', got {text!r}") from None
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"--ids: duplicate ids in {text!r}")
+    unknown = [i for i in ids if i not in follower_ids]
+    if unknown:
+        raise ConfigError(f"--ids: {unknown} are not follower ids of the scenario (followers: {list(follower_ids)})")
+    return tuple(ids)
+
+
+def _signing_key(text: str) -> bytes | None:
+    if not text:
+        return None
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise ConfigError("--signing-key: must be hex digits") from None
+    if len(key) != 32:
+        raise ConfigError(f"--signing-key: must be 32 bytes (64 hex digits), got {len(key)} bytes")
+    return key
+
+
+def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
+    """The emulator configuration and plant spec from parsed arguments."""
+    sc = load_scenario(args.scenario)
+    ids = (args.id,) if args.id is not None else parse_ids(args.ids, sc.follower_ids)
+    if args.id is not None and args.id not in sc.follower_ids:
+        raise ConfigError(f"--id: {args.id} is not a follower id of the scenario (followers: {list(sc.follower_ids)})")
+    parse_plant_spec(args.plant)
+    key = _signing_key(args.signing_key if args.signing_key is not None else sc.sitl.signing_key)
+    outs = tuple(parse_udp_url(u) for u in (*sc.sitl.out, *args.out))
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
+    cfg = EmulatorConfig(
+        scenario=sc,
+        vehicle_ids=ids,
+        log_dir=Path(args.log_dir),
+        host=args.host or sc.sitl.host,
+        base_port=args.port if args.port is not None else sc.sitl.base_port,
+        clock=args.clock or sc.clock.mode,
+        steps=args.steps if args.steps is not None else sc.clock.steps,
+        outs=outs,
+        signing_key=key,
+    )
+    cfg.check()
+    return cfg, args.plant
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the emulator until SIGINT/SIGTERM."""
+    cfg, plant_spec = build_config(args)
+    plant = make_plant(plant_spec, cfg.scenario, cfg.vehicle_ids)
+    emu = Emulator(cfg, plant)
+    ports = ", ".join(f"{cfg.host}:{cfg.base_port + i}" for i in cfg.vehicle_ids)
+    print(f"fomuav sitl: vehicles {list(cfg.vehicle_ids)} on udp {ports}, clock {cfg.clock}, {cfg.steps} steps", file=sys.stderr, flush=True)
+    result = emu.run()
+    print(f"fomuav sitl: {result.status.value} after {result.steps_done} steps; logs in {cfg.log_dir}", file=sys.stderr, flush=True)
+    if result.status is ExitStatus.DIVERGED:
+        print(f"fomuav sitl: failed: {result.message}", file=sys.stderr)
+        return 1
+    return 0

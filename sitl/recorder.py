@@ -1,0 +1,91 @@
+"""Per-step float64 time series of the vehicles of one emulator process, and their summaries.
+
+``vehicle_<i>.npz`` (one per vehicle, ``K`` = steps taken):
+
+=============  ===========  ==================================================================
+ key            shape        meaning
+=============  ===========  ==================================================================
+ t              (K+1,)       simulated time ``k * dt``, s
+ x, v           (K+1, 3)     position m, a-order velocity m/s^a, NEU (the plant's float64)
+ m_true         (K+1,)       true total mass, kg
+ u_c            (K, 3)       commanded force applied over step k -> k+1 (setpoint as
+                             received, hover in failsafe, 0 disarmed), N NEU
+ u_applied      (K, 3)       actuator output at the end of the step (plant), N NEU
+ saturated      (K, 3)       bool, axes saturated at the end of the step
+ failsafe       (K,)         bool, step taken in failsafe
+ armed          (K,)         bool
+ dt             ()           control step, s
+=============  ===========  ==================================================================
+
+``vehicle_<i>_summary.json``: counters (see :meth:`Recorder.write`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Recorder"]
+
+
+class Recorder:
+    """Preallocated storage for ``n`` vehicles over at most ``steps`` control steps."""
+
+    def __init__(self, n: int, steps: int, dt: float):
+        self.n, self.steps, self.dt = n, steps, dt
+        self.K = 0
+        self.t = np.zeros(steps + 1)
+        self.x = np.zeros((n, steps + 1, 3))
+        self.v = np.zeros((n, steps + 1, 3))
+        self.m_true = np.zeros((n, steps + 1))
+        self.u_c = np.zeros((n, steps, 3))
+        self.u_applied = np.zeros((n, steps, 3))
+        self.saturated = np.zeros((n, steps, 3), dtype=bool)
+        self.failsafe = np.zeros((n, steps), dtype=bool)
+        self.armed = np.zeros((n, steps), dtype=bool)
+
+    def initial(self, out) -> None:
+        """Record the plant output at k = 0 (PlantOutput fields x, v, m_true)."""
+        self.t[0] = 0.0
+        self.x[:, 0], self.v[:, 0], self.m_true[:, 0] = out.x, out.v, out.m_true
+
+    def step(self, k: int, u_c: np.ndarray, out, failsafe, armed) -> None:
+        """Record the step k -> k+1: command ``u_c`` (n, 3) and the plant output at k + 1."""
+        self.u_c[:, k] = u_c
+        self.u_applied[:, k] = out.u_applied
+        self.saturated[:, k] = out.saturated
+        self.failsafe[:, k] = failsafe
+        self.armed[:, k] = armed
+        self.t[k + 1] = (k + 1) * self.dt
+        self.x[:, k + 1], self.v[:, k + 1], self.m_true[:, k + 1] = out.x, out.v, out.m_true
+        self.K = k + 1
+
+    def write(self, log_dir: Path, row: int, vehicle_id: int, summary: dict) -> None:
+        """Write ``vehicle_<id>.npz`` and ``vehicle_<id>_summary.json`` for process row ``row``
+        (atomically: temporary file then rename)."""
+        K = self.K
+        log_dir.mkdir(parents=True, exist_ok=True)
+        arrays = dict(
+            t=self.t[: K + 1],
+            x=self.x[row, : K + 1],
+            v=self.v[row, : K + 1],
+            m_true=self.m_true[row, : K + 1],
+            u_c=self.u_c[row, :K],
+            u_applied=self.u_applied[row, :K],
+            saturated=self.saturated[row, :K],
+            failsafe=self.failsafe[row, :K],
+            armed=self.armed[row, :K],
+            dt=np.float64(self.dt),
+        )
+        npz = log_dir / f"vehicle_{vehicle_id}.npz"
+        tmp = log_dir / f".vehicle_{vehicle_id}.npz.tmp"
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, npz)
+        js = log_dir / f"vehicle_{vehicle_id}_summary.json"
+        tmpj = log_dir / f".vehicle_{vehicle_id}_summary.json.tmp"
+        tmpj.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+        os.replace(tmpj, js)
