@@ -62,6 +62,7 @@ class PayloadSchedule:
                     self._ramp[b, i] = bp.ramp
                 self._active[b, i] = True
                 last = bp.t + bp.ramp
+        self._has_ramp = [bool(np.any(self._active[b] & ~self._step[b])) for b in range(nb)]
         self._m_u = np.broadcast_to(np.asarray(m_u, dtype=np.float64), (n,)).copy()
         if np.any(self._m_u < 0):
             raise ConfigError(f"m_u: airframe masses must be >= 0 kg, got {self._m_u}")
@@ -77,12 +78,13 @@ class PayloadSchedule:
         tt = np.asarray(t, dtype=np.float64)
         tcol = tt[..., None]  # broadcast against the vehicle axis
         p = np.zeros(tt.shape + (self._n,))
-        with np.errstate(invalid="ignore"):
-            for b in range(self._t.shape[0]):
-                done = self._active[b] & (tcol >= self._end[b])
+        for b in range(self._t.shape[0]):
+            done = self._active[b] & (tcol >= self._end[b])
+            if self._has_ramp[b]:
                 ramping = self._active[b] & ~self._step[b] & (tcol >= self._t[b]) & ~done
                 ramp_value = p + (self._mass[b] - p) * ((tcol - self._t[b]) / self._ramp[b])
-                p = np.where(done, self._mass[b], np.where(ramping, ramp_value, p))
+                p = np.where(ramping, ramp_value, p)
+            p = np.where(done, self._mass[b], p)
         return p
 
     def total_mass(self, t: float | np.ndarray) -> np.ndarray:

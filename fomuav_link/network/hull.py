@@ -16,8 +16,9 @@ A singular value below ``rtol * max(extent, |v|_max)`` counts as zero (``extent`
 largest distance from their centroid, ``|v|_max`` their largest coordinate, ``rtol = 1e-12`` by
 default), so a hull flatter than that is treated as the lower-dimensional one; the error this
 makes is of that order.
-The hulls come from scipy's Qhull (:class:`scipy.spatial.ConvexHull`); the distances are closed-
-form and vectorised over points, edges and facets.
+Planar hulls come from a monotone chain (a few leaders: far cheaper than Qhull), 3-D hulls from
+scipy's Qhull (:class:`scipy.spatial.ConvexHull`); the distances are closed-form and vectorised
+over points, edges and facets.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ def _frame(vertices: np.ndarray, rtol: float) -> tuple[np.ndarray, int, np.ndarr
     """Centroid (3,), affine dimension, orthonormal rows (3, 3) ordered by decreasing spread."""
     c = vertices.mean(axis=0)
     vc = vertices - c
+    if len(vertices) == 1:
+        return c, 0, np.eye(3)
     extent = float(np.sqrt((vc * vc).sum(axis=1)).max())
     tol = rtol * max(extent, float(np.abs(vertices).max()))  # the centroid itself carries rounding
     if extent <= tol:
@@ -78,12 +81,39 @@ def _edges(simplices: np.ndarray) -> np.ndarray:
     return np.unique(np.sort(pairs, axis=1), axis=0)
 
 
+def _convex_polygon(q2: np.ndarray) -> np.ndarray:
+    """Vertices (h, 2) of the 2-D convex hull of q2 (m, 2), counter-clockwise (Andrew's monotone
+    chain; collinear points dropped). Cheaper than Qhull for the few leaders of a swarm."""
+    pts = sorted(set(map(tuple, q2.tolist())))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def half(seq):
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2:
+                (ax, ay), (bx, by) = out[-2], out[-1]
+                if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) > 0:
+                    break
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
 def _polygon_distance(p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """In-plane distances (n,) from points p2 (n, 2) to the convex hull of q2 (m, 2), full-dimensional."""
-    hull = ConvexHull(q2)
-    inside = (p2 @ hull.equations[:, :2].T + hull.equations[:, 2]).max(axis=1) <= 0.0
-    e = _edges(hull.simplices)
-    d = _segment_distance(p2, q2[e[:, 0]], q2[e[:, 1]]).min(axis=1)
+    """In-plane distances (n,) from points p2 (n, 2) to the convex hull of q2 (m, 2)."""
+    poly = _convex_polygon(q2)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    d = _segment_distance(p2, a, b).min(axis=1)
+    if len(poly) < 3:  # numerically collinear: the segment distances are the answer
+        return d
+    ab = b - a
+    ap = p2[:, None, :] - a[None]
+    cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
+    inside = (cross >= 0.0).all(axis=1)
     return np.where(inside, 0.0, d)
 
 
@@ -114,12 +144,14 @@ def hull_distance(points, vertices, rtol: float = 1e-12) -> np.ndarray:
     3-D polytope; ``rtol`` is the relative flatness below which a dimension is dropped."""
     p = _as_rows(points, "points")
     v = _as_rows(vertices, "vertices")
+    if len(v) == 2:  # a segment (or a point): closed form, no factorisation
+        return _segment_distance(p, v[:1], v[1:])[:, 0]
     c, dim, vt = _frame(v, rtol)
     pc, vc = p - c, v - c
     while True:
         try:
             return _distance_in_dim(p, v, pc, vc, dim, vt)
-        except QhullError:  # flatter than Qhull accepts: within its precision of the lower dimension
+        except QhullError:  # flatter than Qhull accepts: within its precision of a plane
             dim -= 1
 
 
