@@ -59,6 +59,7 @@ __all__ = [
     "IFLAG_SIGNED",
     "SIGNATURE_LEN",
     "crc16",
+    "crc16_stdlib",
     "frame_length",
     "split_frames",
     "crc_ok",
@@ -89,28 +90,26 @@ MSG_SET_POSITION_TARGET_LOCAL_NED = 84
 
 # --------------------------------------------------------------------------- CRC
 
-try:  # fastcrc is a dependency of pymavlink (it uses the same function)
+import binascii
+
+# MCRF4XX is the bit-reflected CCITT CRC: reflect every byte, run binascii's CCITT (MSB first)
+# with the reflected initial value (0xFFFF again), reflect the 16-bit result.
+_REV8 = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
+
+
+def crc16_stdlib(data: bytes) -> int:
+    """CRC-16/MCRF4XX with the standard library only (the fallback of :func:`crc16`)."""
+    c = binascii.crc_hqx(bytes(data).translate(_REV8), 0xFFFF)
+    return (_REV8[c & 0xFF] << 8) | _REV8[c >> 8]
+
+
+try:  # fastcrc is a dependency of pymavlink, which uses the same function
     from fastcrc.crc16 import mcrf4xx as _mcrf4xx  # type: ignore[import-not-found]
 except Exception:  # pragma: no cover - exercised only without fastcrc
     _mcrf4xx = None
 
-if _mcrf4xx is not None:
-
-    def crc16(data: bytes) -> int:
-        """CRC-16/MCRF4XX (MAVLink's X.25 checksum, initial value 0xFFFF) of ``data``."""
-        return _mcrf4xx(data)
-
-else:  # pragma: no cover
-    import binascii
-
-    # MCRF4XX is the bit-reflected CCITT CRC: reflect every byte, run binascii's CCITT
-    # (XMODEM-style, MSB first) with the reflected initial value 0xFFFF, reflect the result.
-    _REV8 = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
-
-    def crc16(data: bytes) -> int:
-        """CRC-16/MCRF4XX (MAVLink's X.25 checksum, initial value 0xFFFF) of ``data``."""
-        c = binascii.crc_hqx(bytes(data).translate(_REV8), 0xFFFF)
-        return (_REV8[c & 0xFF] << 8) | _REV8[c >> 8]
+#: CRC-16/MCRF4XX (MAVLink's X.25 checksum, initial value 0xFFFF) of a bytes-like object.
+crc16 = _mcrf4xx if _mcrf4xx is not None else crc16_stdlib
 
 
 # --------------------------------------------------------------------------- hot messages

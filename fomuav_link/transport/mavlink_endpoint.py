@@ -373,12 +373,16 @@ class MavlinkEndpoint:
         return self.send_raw(self.pack_hot(msg_id, values), to)
 
     def send_raw(self, buf: bytes, to: Address | None = None) -> bytes:
-        """Log ``buf`` (one whole frame) to the tlog once and send it to ``to`` or every destination."""
+        """Log ``buf`` (one whole frame) to the tlog once and send it to ``to`` or every destination
+        (with no destination at all it is neither sent nor logged)."""
         sock = self._require()
+        dests = (to,) if to is not None else self._dests
+        if not dests:  # nobody to talk to: nothing goes out, nothing is logged
+            return buf
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), buf)
         self.frames_out += 1
-        for addr in (to,) if to is not None else self._dests:
+        for addr in dests:
             try:
                 sock.sendto(buf, addr)
             except OSError:  # full send buffer, unreachable host: counted, never fatal

@@ -1,0 +1,70 @@
+"""Fixtures of the SITL tests: a fault-free scenario file and vehicle processes on free ports."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from fomuav_link.scenario import dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict  # noqa: E402
+
+from mavclient import free_port_block, spawn_sitl, stop  # noqa: E402
+
+PAYLOAD = 0.3  # kg, constant
+WIDE = 100.0  # N, saturation far away
+
+
+def clean_scenario_dict(**clock) -> dict:
+    """Example 2 with faults, bias, disturbances and payload changes off (constant payload)."""
+    d = scenario_to_dict(load_scenario("example2"))
+    v = d["vehicle"]
+    v["effectiveness"] = [1.0, 1.0, 1.0]
+    v["bias"] = {}
+    v["disturbance"] = {}
+    v["payload"] = [{"t": 0.0, "mass": PAYLOAD}]
+    v["saturation"] = {"lower": [-WIDE] * 3, "upper": [WIDE] * 3}
+    for f in d["followers"]:
+        f["vehicle"] = dict(v)
+    d["clock"].update({"duration": 1.0, **clock})
+    return d
+
+
+@pytest.fixture
+def scenario_file(tmp_path) -> Path:
+    """A fault-free Example 2 (dt 10 ms, 10 plant substeps, 1 s) as a TOML file."""
+    sc = parse_scenario(clean_scenario_dict())
+    path = tmp_path / "clean.toml"
+    path.write_text(dump_scenario_toml(sc))
+    return path
+
+
+class Vehicles:
+    """Started ``fomuav sitl`` processes; all stopped (SIGINT) at teardown."""
+
+    def __init__(self, tmp_path: Path):
+        self.tmp_path = tmp_path
+        self.procs = []
+
+    def start(self, ids: str, *extra: str, n_ports: int = 1, log_dir: Path | None = None):
+        base = free_port_block(n_ports)
+        log_dir = log_dir or self.tmp_path / f"logs_{len(self.procs)}"
+        flag = ["--id", ids] if "-" not in ids and "," not in ids else ["--ids", ids]
+        proc = spawn_sitl([*flag, "--port", str(base), *extra], log_dir)
+        self.procs.append(proc)
+        return proc, base, log_dir
+
+    def close(self):
+        for p in self.procs:
+            stop(p)
+
+
+@pytest.fixture
+def vehicles(tmp_path):
+    v = Vehicles(tmp_path)
+    try:
+        yield v
+    finally:
+        v.close()
