@@ -97,8 +97,7 @@ def open_plant(spec: str, scenario: Scenario):
         from fmu.plant import FMUPlant  # noqa: PLC0415 - optional, the core never imports fmu
     except ImportError as exc:
         raise ConfigError(f"--plant fmu: the FMU plant (fmu.plant.FMUPlant) is not available in this build: {exc}") from None
-    kwargs = {} if path is None else {"fmu_path": path}
-    plant = FMUPlant.from_scenario(scenario, **kwargs) if hasattr(FMUPlant, "from_scenario") else FMUPlant(scenario, **kwargs)
+    plant = FMUPlant(path, scenario)  # path None: the project's plant FMU, built on first use
     try:
         yield plant
     finally:

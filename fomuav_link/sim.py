@@ -81,6 +81,7 @@ def simulate(
     scenario: Scenario,
     *,
     plant: Any | None = None,
+    controller: Any | None = None,
     wire: str = "none",
     progress: ProgressFn | None = None,
 ) -> RunResult:
@@ -91,6 +92,8 @@ def simulate(
         plant: any object with the plant contract (``reset() -> out``, ``step(u_c, k) -> out`` with
             ``x, v, m_true, u_applied, saturated``), e.g. ``fmu.plant.FMUPlant``; default the
             scenario's :class:`FractionalPlant` of all followers.
+        controller: any object with the controller contract (control.base.Controller) serving all
+            followers; default ``make_controller(scenario, nf)``.
         wire: ``none`` (float64 throughout) or ``mavlink`` (float32 rounding of telemetry and
             setpoints where the distributed run has it).
         progress: called as ``progress(k, steps)`` now and then.
@@ -110,7 +113,7 @@ def simulate(
     dt, steps = scenario.clock.dt, scenario.clock.steps
     if plant is None:
         plant = FractionalPlant.from_scenario(scenario)
-    ctrl = make_controller(scenario, nf)
+    ctrl = make_controller(scenario, nf) if controller is None else controller
     leaders = make_leaders(scenario)
     ring = HistoryRing(dt, topo.max_delay + 2 * dt, nf + nl)
     vehicles = [scenario.vehicle_of(i) for i in scenario.follower_ids]
