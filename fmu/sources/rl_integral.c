@@ -1,11 +1,37 @@
 /* Online Riemann-Liouville integral, product-integration trapezoid (see rl_integral.h).
  *
- * PLACEHOLDER until fomuav_link/fractional/operators.py lands: full memory only.
+ * A literal transcription of fomuav_link/fractional (kernels.py: trapezoid_weights,
+ * phi_start, phi_end; soe.py: build_soe steps (1)-(27); memory.py: FullHistory,
+ * SOEHistory; operators.py: RLIntegral), same operations in the same order.
+ *
+ *   I(t_{n+1}) = (Wa[0]*a_n + Wb[0]*b_n) + lagged,   Wa[m] = h**b A_m, Wb[m] = h**b B_m
+ *
+ *   full:  lagged = sum_{j<n} (a_j Wa[n-j] + b_j Wb[n-j])  (numpy's pairwise summation order)
+ *   soe:   lagged = S, one sequential sum of the near terms (Wa[p+1] bufa[p] + Wb[p+1] bufb[p]),
+ *          p = 0 .. n_near-2, then of the modes H[l], l = 0 .. L-1; then commit:
+ *          H[l] = E_l H[l] + (Fa_l oa + Fb_l ob) with (oa, ob) the record leaving the near field,
+ *          shift the near buffer, bufa[0] = a_n, bufb[0] = b_n.
+ *   order 1: I = I + ((0.5*h)*a + (0.5*h)*b) whatever the memory.
+ *
+ * Known last-bit differences from Python (all far below the 1e-12 m contract):
+ * Python's math.gamma is CPython's own Lanczos code (here: C99 tgamma); numpy's
+ * exp/expm1 may use SIMD code; the series coefficients (k+1)/(k+2)! are exact
+ * rationals rounded once in Python, here a double division by a rounded factorial.
  */
 #include <math.h>
 #include <stdlib.h>
 
 #include "rl_integral.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define N_NEAR 10         /* soe.py N_NEAR */
+#define SERIES_FROM 4     /* kernels.py _SERIES_FROM */
+#define SERIES_TERMS 40   /* kernels.py _SERIES_TERMS */
+#define PHI_TERMS 20      /* kernels.py _PHI_TERMS */
+#define PHI_SERIES_BELOW 1.0
 
 static const char *grow(const fmi2CallbackFunctions *cb, double **p, long *cap, long need, long width) {
     if (need <= *cap) return 0;
@@ -22,6 +48,127 @@ static const char *grow(const fmi2CallbackFunctions *cb, double **p, long *cap, 
     return 0;
 }
 
+static double *alloc_doubles(const fmi2CallbackFunctions *cb, long n) {
+    return (double *)fomuav_alloc(cb, (size_t)(n > 0 ? n : 1) * sizeof(double));
+}
+
+/* ------------------------------------------------------------------ kernels.py */
+
+static void binomials(double c, double out[SERIES_TERMS + 1]) {
+    out[0] = 1.0;
+    for (int k = 1; k <= SERIES_TERMS; k++) out[k] = out[k - 1] * (c - (double)k + 1.0) / (double)k;
+}
+
+/* (A_m, B_m) for m in [m0, m1), times scale = h**b (operators.make_rl_history) */
+static void trapezoid_weights(double b, long m0, long m1, double scale, double *wa, double *wb) {
+    double g2 = tgamma(b + 2.0);
+    double cb[SERIES_TERMS + 1], cb1[SERIES_TERMS + 1];
+    binomials(b, cb);
+    binomials(b + 1.0, cb1);
+    for (long i = m0; i < m1; i++) {
+        double m = (double)i, A, B;
+        if (m < SERIES_FROM) {
+            A = (pow(m, b + 1.0) - (m - b) * pow(m + 1.0, b)) / g2;
+            B = (pow(m + 1.0, b + 1.0) - pow(m, b) * (m + b + 1.0)) / g2;
+        } else {
+            double x = 1.0 / m, sa = 0.0, sb = 0.0;
+            for (int k = SERIES_TERMS; k > 1; k--) {
+                sa = (sa + (b * cb[k - 1] - cb[k])) * x;
+                sb = (sb + cb1[k]) * x;
+            }
+            sa = sa * x;
+            sb = sb * x;
+            double s = pow(m, b + 1.0) / g2;
+            A = s * sa;
+            B = s * sb;
+        }
+        wa[i - m0] = scale * A;
+        wb[i - m0] = scale * B;
+    }
+}
+
+static double factorial(int n) {
+    double f = 1.0;
+    for (int k = 2; k <= n; k++) f *= (double)k;
+    return f;
+}
+
+static double phi_series(double z, int end_value) {
+    double coef[PHI_TERMS];
+    for (int k = 0; k < PHI_TERMS; k++) coef[k] = (end_value ? 1.0 : (double)(k + 1)) / factorial(k + 2);
+    double s = coef[PHI_TERMS - 1];
+    for (int k = PHI_TERMS - 2; k >= 0; k--) s = s * (-z) + coef[k];
+    return s;
+}
+
+/* int_0^1 exp(-z r) r dr */
+static double phi_start(double z) {
+    if (z < PHI_SERIES_BELOW) return phi_series(z, 0);
+    return (-expm1(-z) - z * exp(-z)) / (z * z);
+}
+
+/* int_0^1 exp(-z r) (1 - r) dr */
+static double phi_end(double z) {
+    if (z < PHI_SERIES_BELOW) return phi_series(z, 1);
+    return (z + expm1(-z)) / (z * z);
+}
+
+/* ------------------------------------------------------------------ soe.py build_soe */
+
+/* Fills rates/weights (allocated here, size *L). Returns 0 or a message. */
+static const char *build_soe(const fmi2CallbackFunctions *cb, double beta, double dt, double horizon, double tol,
+                             int n_near, double **rates_out, double **weights_out, int *L) {
+    if (!(beta > 0.0 && beta < 1.0)) return "SOE: beta must lie in (0, 1)";
+    if (!(tol > 0.0 && tol <= 1e-2)) return "SOE: soe_tol must lie in (0, 1e-2]";
+    if (!(horizon > n_near * dt) || !isfinite(horizon)) return "SOE: soe_horizon must exceed 10 internal steps";
+    double t_min = n_near * dt;                                   /* (1) */
+    double c = sin(M_PI * beta) / M_PI;                           /* (2) */
+    double eps = tol / 4.0;                                       /* (3) */
+    double L0 = log(2.0 / eps);                                   /* (4) */
+    double hx0 = M_PI * M_PI / L0;                                /* (5) */
+    double delta = (1.0 - beta) * hx0 / (2.0 * M_PI);             /* (6) */
+    double hx = 2.0 * M_PI * (M_PI / 2.0 - delta) / log(1.0 + 2.0 * pow(sin(delta), beta - 1.0) / eps); /* (7) */
+    double Lh = log(2.0 * hx / (eps * tgamma(1.0 - beta)));       /* (8) */
+    double sigma_hi = Lh + (1.0 - beta) * log(2.0 * Lh);          /* (9) */
+    double x_hi = log(sigma_hi / t_min);                          /* (10) */
+    double sigma_c = pow(24.0 * eps * tgamma(2.0 - beta), 1.0 / (5.0 - beta)); /* (11) */
+    double x_c = log(sigma_c / horizon);                          /* (12) */
+    long n = (long)floor((x_hi - x_c) / hx) + 1;                  /* (13) */
+    if (n < 1 || n > 100000) return "SOE: table size out of range";
+    double *rates = alloc_doubles(cb, n + 2), *weights = alloc_doubles(cb, n + 2);
+    if (!rates || !weights) {
+        fomuav_free(cb, rates);
+        fomuav_free(cb, weights);
+        return "out of memory (SOE table)";
+    }
+    for (long l = 0; l < n; l++) {
+        double x = x_c + (double)l * hx;                          /* (14) */
+        rates[l + 2] = exp(x);                                    /* (15) */
+        weights[l + 2] = c * hx * exp((1.0 - beta) * x);          /* (16) */
+    }
+    double mu[4];
+    for (int k = 0; k < 4; k++) mu[k] = 1.0 / expm1((1.0 - beta + (double)k) * hx); /* (17) */
+    double D = mu[0] * mu[2] - mu[1] * mu[1];                     /* (18) */
+    double p = (mu[1] * mu[2] - mu[0] * mu[3]) / D;               /* (19) */
+    double q = (mu[1] * mu[3] - mu[2] * mu[2]) / D;               /* (20) */
+    double r_big = (-p + sqrt(p * p - 4.0 * q)) / 2.0;            /* (21) */
+    double r_sml = q / r_big;                                     /* (22) */
+    double v_big = (mu[1] - r_sml * mu[0]) / (r_big - r_sml);     /* (23) */
+    double v_sml = mu[0] - v_big;                                 /* (24) */
+    double S_c = exp(x_c);                                        /* (25) */
+    double A = c * hx * exp((1.0 - beta) * x_c);
+    rates[0] = S_c * r_sml;                                       /* (26), (27) */
+    rates[1] = S_c * r_big;
+    weights[0] = A * v_sml;
+    weights[1] = A * v_big;
+    *rates_out = rates;
+    *weights_out = weights;
+    *L = (int)(n + 2);
+    return 0;
+}
+
+/* ------------------------------------------------------------------ operators.py RLIntegral */
+
 const char *rl_init(RLIntegral *rl, const fmi2CallbackFunctions *cb, double beta, double h, int soe, double tol,
                     double horizon) {
     memset(rl, 0, sizeof *rl);
@@ -32,8 +179,36 @@ const char *rl_init(RLIntegral *rl, const fmi2CallbackFunctions *cb, double beta
     rl->soe = soe;
     rl->tol = tol;
     rl->horizon = horizon;
-    (void)cb;
-    if (soe) return "soe memory not implemented yet";
+    if (beta == 1.0) return 0; /* plain trapezoid running sum */
+    double scale = pow(h, beta);
+    if (!soe) {
+        rl->wcap = 0;
+        return 0; /* weights are computed as the history grows */
+    }
+    const char *err = build_soe(cb, beta, h, horizon, tol, N_NEAR, &rl->rates, &rl->weights, &rl->L);
+    if (err) return err;
+    int L = rl->L;
+    rl->n_near = N_NEAR;
+    rl->na = alloc_doubles(cb, N_NEAR);
+    rl->nb = alloc_doubles(cb, N_NEAR);
+    rl->decay = alloc_doubles(cb, L);
+    rl->ca = alloc_doubles(cb, L);
+    rl->cb = alloc_doubles(cb, L);
+    rl->modes = alloc_doubles(cb, 3L * L);
+    rl->hist = alloc_doubles(cb, 6L * (N_NEAR - 1));
+    if (!rl->na || !rl->nb || !rl->decay || !rl->ca || !rl->cb || !rl->modes || !rl->hist) {
+        rl_free(rl, cb);
+        return "out of memory (SOE state)";
+    }
+    trapezoid_weights(beta, 0, N_NEAR, scale, rl->na, rl->nb);
+    for (int l = 0; l < L; l++) {
+        double z = rl->rates[l] * h;
+        double damp = exp(-z * (double)N_NEAR);
+        double wd = rl->weights[l] * h;
+        rl->decay[l] = exp(-z);
+        rl->ca[l] = (wd * phi_start(z)) * damp;
+        rl->cb[l] = (wd * phi_end(z)) * damp;
+    }
     return 0;
 }
 
@@ -47,59 +222,143 @@ void rl_free(RLIntegral *rl, const fmi2CallbackFunctions *cb) {
 }
 
 static const char *full_weights(RLIntegral *rl, const fmi2CallbackFunctions *cb, long upto) {
+    if (upto < rl->wn) return 0;
     long cap = rl->wcap, cap2 = rl->wcap;
     const char *err = grow(cb, &rl->wa, &cap, upto + 1, 1);
     if (!err) err = grow(cb, &rl->wb, &cap2, upto + 1, 1);
     if (err) return err;
     rl->wcap = cap;
-    double b = rl->beta;
-    for (long m = rl->wn; m <= upto; m++) {
-        double P = (pow((double)(m + 1), b) - pow((double)m, b)) / b;
-        double Q = (pow((double)(m + 1), b + 1.0) - pow((double)m, b + 1.0)) / (b + 1.0);
-        rl->wa[m] = Q - (double)m * P;
-        rl->wb[m] = (double)(m + 1) * P - Q;
-    }
-    if (upto + 1 > rl->wn) rl->wn = upto + 1;
+    trapezoid_weights(rl->beta, rl->wn, upto + 1, pow(rl->h, rl->beta), rl->wa + rl->wn, rl->wb + rl->wn);
+    rl->wn = upto + 1;
     return 0;
 }
 
-const char *rl_step(RLIntegral *rl, const fmi2CallbackFunctions *cb, const double gs[3], const double ge[3],
-                    double out[3]) {
+/* numpy's pairwise summation (umath loops: blocks of 128, 8 accumulators) of t[0..n) */
+static double pairwise_sum(const double *t, long n) {
+    if (n < 8) {
+        double res = 0.0;
+        for (long i = 0; i < n; i++) res += t[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int k = 0; k < 8; k++) r[k] = t[k];
+        long i;
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (int k = 0; k < 8; k++) r[k] += t[i + k];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) res += t[i];
+        return res;
+    }
+    long n2 = n / 2;
+    n2 -= n2 % 8;
+    return pairwise_sum(t, n2) + pairwise_sum(t + n2, n - n2);
+}
+
+static const char *step_full(RLIntegral *rl, const fmi2CallbackFunctions *cb, const double a[3], const double b[3],
+                             double out[3]) {
     long n = rl->n;
     const char *err = grow(cb, &rl->hist, &rl->cap, n + 1, 6);
     if (!err) err = full_weights(rl, cb, n);
     if (err) return err;
-    double *e = rl->hist + 6 * n;
-    for (int a = 0; a < 3; a++) {
-        e[a] = gs[a];
-        e[3 + a] = ge[a];
-    }
-    double scale = pow(rl->h, rl->beta) / tgamma(rl->beta);
-    for (int a = 0; a < 3; a++) {
-        double acc = 0.0;
-        for (long j = 0; j <= n; j++) {
-            long m = n - j;
-            acc += rl->wa[m] * rl->hist[6 * j + a] + rl->wb[m] * rl->hist[6 * j + 3 + a];
+    double *terms = alloc_doubles(cb, n);
+    if (!terms) return "out of memory (full memory sum)";
+    for (int c = 0; c < 3; c++) {
+        for (long j = 0; j < n; j++) {
+            long m = n - j; /* record j has lag n - j */
+            terms[j] = rl->hist[6 * j + c] * rl->wa[m] + rl->hist[6 * j + 3 + c] * rl->wb[m];
         }
-        out[a] = scale * acc;
+        double lagged = pairwise_sum(terms, n);
+        out[c] = (rl->wa[0] * a[c] + rl->wb[0] * b[c]) + lagged;
     }
-    rl->n = n + 1;
+    fomuav_free(cb, terms);
+    double *e = rl->hist + 6 * n;
+    for (int c = 0; c < 3; c++) {
+        e[c] = a[c];
+        e[3 + c] = b[c];
+    }
+    return 0;
+}
+
+static void step_soe(RLIntegral *rl, const double a[3], const double b[3], double out[3]) {
+    int nn = rl->n_near, L = rl->L;
+    double *buf = rl->hist; /* buf[p] = (a0 a1 a2 b0 b1 b2), p = 0 .. n_near-2 */
+    for (int c = 0; c < 3; c++) {
+        /* one sequential sum: near terms by lag, then the modes (memory.py, cumsum) */
+        double S = 0.0;
+        int first = 1;
+        for (int p = 0; p < nn - 1; p++, first = 0) {
+            double t = rl->na[p + 1] * buf[6 * p + c] + rl->nb[p + 1] * buf[6 * p + 3 + c];
+            S = first ? t : S + t;
+        }
+        for (int l = 0; l < L; l++, first = 0) S = first ? rl->modes[3 * l + c] : S + rl->modes[3 * l + c];
+        out[c] = (rl->na[0] * a[c] + rl->nb[0] * b[c]) + S;
+    }
+    /* commit */
+    double oa[3], ob[3];
+    for (int c = 0; c < 3; c++) {
+        oa[c] = nn > 1 ? buf[6 * (nn - 2) + c] : a[c];
+        ob[c] = nn > 1 ? buf[6 * (nn - 2) + 3 + c] : b[c];
+    }
+    for (int l = 0; l < L; l++)
+        for (int c = 0; c < 3; c++) {
+            double x = rl->ca[l] * oa[c] + rl->cb[l] * ob[c];
+            rl->modes[3 * l + c] = rl->decay[l] * rl->modes[3 * l + c] + x;
+        }
+    for (int p = nn - 2; p >= 1; p--) memcpy(buf + 6 * p, buf + 6 * (p - 1), 6 * sizeof(double));
+    if (nn > 1)
+        for (int c = 0; c < 3; c++) {
+            buf[c] = a[c];
+            buf[3 + c] = b[c];
+        }
+}
+
+const char *rl_step(RLIntegral *rl, const fmi2CallbackFunctions *cb, const double gs[3], const double ge[3],
+                    double out[3]) {
+    if (rl->beta == 1.0) {
+        double half = 0.5 * rl->h;
+        for (int c = 0; c < 3; c++) {
+            rl->sum[c] = rl->sum[c] + (half * gs[c] + half * ge[c]);
+            out[c] = rl->sum[c];
+        }
+    } else if (rl->soe) {
+        step_soe(rl, gs, ge, out);
+    } else {
+        const char *err = step_full(rl, cb, gs, ge, out);
+        if (err) return err;
+    }
+    rl->n += 1;
     return 0;
 }
 
 void rl_write(const RLIntegral *rl, Writer *w) {
     w_long(w, rl->n);
-    w_doubles(w, rl->hist, (size_t)(6 * rl->n));
+    w_doubles(w, rl->sum, 3);
+    if (rl->beta == 1.0) return;
+    if (rl->soe) {
+        w_doubles(w, rl->hist, (size_t)(6 * (rl->n_near - 1)));
+        w_doubles(w, rl->modes, (size_t)(3 * rl->L));
+    } else {
+        w_doubles(w, rl->hist, (size_t)(6 * rl->n));
+    }
 }
 
 const char *rl_read(RLIntegral *rl, const fmi2CallbackFunctions *cb, Reader *r) {
     long n = r_long(r);
+    r_doubles(r, rl->sum, 3);
     if (r->failed || n < 0) return "state truncated (integral)";
-    const char *err = grow(cb, &rl->hist, &rl->cap, n, 6);
-    if (!err && n > 0) err = full_weights(rl, cb, n - 1);
-    if (err) return err;
-    r_doubles(r, rl->hist, (size_t)(6 * n));
-    if (r->failed) return "state truncated (history)";
+    if (rl->beta != 1.0) {
+        if (rl->soe) {
+            r_doubles(r, rl->hist, (size_t)(6 * (rl->n_near - 1)));
+            r_doubles(r, rl->modes, (size_t)(3 * rl->L));
+        } else {
+            const char *err = grow(cb, &rl->hist, &rl->cap, n, 6);
+            if (!err && n > 0) err = full_weights(rl, cb, n - 1);
+            if (err) return err;
+            r_doubles(r, rl->hist, (size_t)(6 * n));
+        }
+        if (r->failed) return "state truncated (history)";
+    }
     rl->n = n;
     return 0;
 }

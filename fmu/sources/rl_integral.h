@@ -17,6 +17,8 @@ typedef struct {
     double tol, horizon;
     /* steps taken */
     long n;
+    /* order 1: the running trapezoid sum */
+    double sum[3];
     /* history of the integrand: (g_start, g_end) of each step, 6 doubles a step.
      * Full memory keeps every step; SOE keeps the last n_near steps (a ring). */
     long cap;
