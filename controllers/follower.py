@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -46,6 +47,8 @@ from .process import StopRequested, outgoing_delays, receivers_of
 from .vehicle_link import VehicleLink
 
 __all__ = ["FollowerStats", "Follower", "needed_step"]
+
+_T_IMPORT = time.time()
 
 
 def needed_step(k: int, dt: float, delay_s: float) -> int:
@@ -155,6 +158,7 @@ class Follower:
             st.batch_size = pub.size
             self.link.open()
             self.link.connect(self.start_timeout)
+            self._log(f"vehicle {uav} answered")
             self.bus.declare_alive(uav)
             deadline = time.monotonic() + self.start_timeout
             while not receivers <= alive:
@@ -162,7 +166,9 @@ class Follower:
                     raise ProcessLost(f"follower {uav}: receivers {sorted(receivers - alive)} not alive "
                                       f"after {self.start_timeout:.0f} s")
                 time.sleep(0.01)
+            self._log(f"receivers {sorted(receivers)} alive")
             self.link.arm(self.start_timeout)
+            self._log("armed, running")
             st.status = "running"
             leader_sign = ctrl.leader_sign
             weights = [np.float64(ln.weight) for ln in links]
@@ -244,6 +250,9 @@ class Follower:
             self._write(rec)
             self.link.close()
         return st
+
+    def _log(self, text: str) -> None:
+        print(f"[{time.time() - _T_IMPORT:7.3f} s] follower {self.uav}: {text}", file=sys.stderr, flush=True)
 
     def _wait_neighbours(self, inbox: StateInbox, needs: dict[int, int], t_read: float, dt: float) -> None:
         if not self.realtime:

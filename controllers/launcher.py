@@ -145,6 +145,8 @@ class Supervisor:
             (the lost controller's vehicle needs its setpoint timeout to enter failsafe).
         stall_s: abort with ``timeout`` when no progress is seen for this long (wall s).
         on_progress: called with the newest step of ``progress_uav`` about every 0.2 s.
+        suspect_s: a token gone without "done" from a process that still runs after this long (s)
+            is a loss (a dead child is one at once; a child exiting 0 is not).
     """
 
     def __init__(
@@ -160,6 +162,7 @@ class Supervisor:
         env: dict | None = None,
         progress_uav: int | None = None,
         on_progress: Callable[[int], None] | None = None,
+        suspect_s: float = 2.0,
     ):
         if policy not in ("abort", "continue"):
             raise ValueError(f"run.on_process_loss: must be 'abort' or 'continue', got {policy!r}")
@@ -185,6 +188,8 @@ class Supervisor:
         self._interrupted: str | None = None
         self._old_handlers: dict = {}
         self._inbox = None
+        self._suspects: dict[int, tuple[int, float]] = {}  # process index -> (uav, time token went)
+        self.suspect_s = suspect_s
 
     # ------------------------------------------------------------------ events
 
@@ -242,11 +247,27 @@ class Supervisor:
             self._alive.discard(arg)
             idx = self._owner.get(arg)
             if idx is not None and arg not in self._done:
-                if self._lose(idx, f"liveliness token of uav {arg} gone without 'done'", "liveliness", at):
-                    return idx
+                # "done" may still be on its way (it is declared just before the session closes):
+                # a child that exits 0 soon is not lost; one that is dead or still running is.
+                self._suspects.setdefault(idx, (arg, at))
         elif kind == "signal":
             self._interrupted = signal.Signals(arg).name
         return None
+
+    def _check_suspects(self) -> list[int]:
+        lost = []
+        now = time.time()
+        for idx, (uav, at) in list(self._suspects.items()):
+            rc = self._procs[idx].poll()
+            if uav in self._done or rc == 0:
+                del self._suspects[idx]
+                continue
+            if rc is not None or now - at > self.suspect_s:
+                del self._suspects[idx]
+                if self._lose(idx, f"liveliness token of uav {uav} gone without 'done'", "liveliness", at):
+                    lost.append(idx)
+        return lost
+
 
     def _drain(self, timeout: float) -> list[int]:
         lost = []
@@ -285,7 +306,7 @@ class Supervisor:
         t0 = time.monotonic()
         want = set(self._owner)
         while True:
-            lost = self._drain(self.poll_s) + self._poll_children(run_over=False)
+            lost = self._drain(self.poll_s) + self._check_suspects() + self._poll_children(run_over=False)
             if self._interrupted:
                 raise KeyboardInterrupt(self._interrupted)
             if lost:
@@ -320,6 +341,7 @@ class Supervisor:
         last_report = 0.0
         while True:
             new = self._drain(self.poll_s)
+            new += self._check_suspects()
             finishing_done = all(
                 p.poll() == 0 for s, p in zip(self.specs, self._procs) if s.finishes
             )

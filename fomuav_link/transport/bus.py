@@ -154,9 +154,11 @@ def batch_size_for(delays_s: Iterable[float], dt: float) -> int:
 
 
 class BatchingPublisher:
-    """Collects one record a step and publishes them ``size`` at a time (and the rest on ``close``).
+    """Collects one record a step and publishes them ``size`` at a time.
 
-    ``add(k, t, x, v)`` with x, v (3,) float64. ``flush(final=False)`` sends what is pending.
+    ``add(k, t, x, v)`` with x, v (3,) float64; the very first record goes out alone (receivers
+    evaluate a neighbour "before t = 0" at its first sample, so they need it at once), then full
+    batches. ``flush(final=False)`` sends what is pending (``final``: nothing follows).
     """
 
     def __init__(self, uav: int, publisher: StatePublisher, size: int):
@@ -178,7 +180,7 @@ class BatchingPublisher:
         r["x"] = x
         r["v"] = v
         self._n += 1
-        if self._n == self.size:
+        if self._n == self.size or self.messages == 0:
             self.flush()
 
     def flush(self, final: bool = False) -> None:

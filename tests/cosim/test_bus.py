@@ -91,10 +91,11 @@ def test_batching_publisher_sends_full_batches_then_the_rest_as_final():
     p = BatchingPublisher(2, Sink(), size=3)
     for k in range(7):
         p.add(k, k * 0.1, [k, 0, 0], [0, k, 0])
-    assert [list(b.k) for b in got] == [[0, 1, 2], [3, 4, 5]]
+    assert [list(b.k) for b in got] == [[0], [1, 2, 3], [4, 5, 6]]
+    p.add(7, 0.7, [7, 0, 0], [0, 7, 0])
     p.flush(final=True)
-    assert list(got[-1].k) == [6] and got[-1].final and not got[0].final
-    assert p.records == 7 and p.messages == 3
+    assert list(got[-1].k) == [7] and got[-1].final and not got[0].final
+    assert p.records == 8 and p.messages == 4
 
 
 def test_inbox_waits_and_raises_for_a_lost_source():
@@ -130,10 +131,13 @@ def test_memory_bus_delivers_and_tracks_liveliness():
         inbox = StateInbox([0])
         b.subscribe(0, inbox)
         a.declare_alive(0)
-        BatchingPublisher(0, a.publisher(0), 2).add(0, 0.0, [1, 2, 3], [4, 5, 6])
-        assert inbox.newest(0) == -1  # not yet a full batch
-        a.publisher(0).publish(_batch(uav=0, k0=0, m=2))
-        assert inbox.newest(0) == 1
+        bp = BatchingPublisher(0, a.publisher(0), 2)
+        bp.add(0, 0.0, [1, 2, 3], [4, 5, 6])
+        assert inbox.newest(0) == 0  # the first record goes alone
+        bp.add(1, 0.1, [1, 2, 3], [4, 5, 6])
+        assert inbox.newest(0) == 0  # not yet a full batch
+        bp.add(2, 0.2, [1, 2, 3], [4, 5, 6])
+        assert inbox.newest(0) == 2
         a.close()
         b.close()
     assert events == [(0, True), (0, False)]

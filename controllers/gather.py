@@ -1,0 +1,96 @@
+"""Building a :class:`~fomuav_link.results.RunResult` from the logs of a distributed run.
+
+Sources (one run directory):
+
+- ``vehicles/vehicle_<i>.npz`` (the emulator, float64 plant states): ``t``, ``x``, ``v``,
+  ``m_true`` (K+1), ``u_applied``, ``saturated``, ``failsafe`` (K);
+- ``signals/controller_<i>.npz`` (each follower process): ``e``, ``ev`` (K+1, 3), ``s``, ``nn``,
+  ``u_c`` (K, 3), ``m_hat`` (K,);
+- ``signals/leader_<k>.npz`` (each leader process): ``x``, ``v_alpha`` (K+1, 3); a missing or
+  short leader log is recomputed from the scenario (the same Leader class).
+
+The number of steps in the result is the fewest any vehicle took (an aborted run is cut there);
+what a lost controller did not write is NaN. Hull distances and targets come from
+:func:`fomuav_link.sim.network_series`, the simulator's own function.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fomuav_link.results import RunResult, RunStatus
+from fomuav_link.scenario import Scenario
+
+__all__ = ["collect_result", "load_npz"]
+
+
+def load_npz(path: Path) -> dict[str, np.ndarray] | None:
+    """The arrays of an npz file, or None if it does not exist."""
+    if not path.exists():
+        return None
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _fit(arr: np.ndarray | None, n: int, shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
+    out = np.full((n, *shape), np.nan if dtype == np.float64 else False, dtype=dtype)
+    if arr is not None:
+        m = min(n, arr.shape[0])
+        out[:m] = arr[:m]
+    return out
+
+
+def collect_result(sc: Scenario, vehicles_dir: Path, signals_dir: Path, status: RunStatus | str,
+                   message: str = "", info: dict | None = None) -> RunResult:
+    """The RunResult of a distributed run from its logs (see the module docstring)."""
+    from fomuav_link.sim import make_leaders, network_series  # noqa: PLC0415
+
+    fids, lids = sc.follower_ids, sc.leader_ids
+    veh = {i: load_npz(Path(vehicles_dir) / f"vehicle_{i}.npz") for i in fids}
+    ctl = {i: load_npz(Path(signals_dir) / f"controller_{i}.npz") for i in fids}
+    missing = [i for i, v in veh.items() if v is None]
+    if missing:
+        raise FileNotFoundError(f"vehicle logs missing for vehicles {missing} in {vehicles_dir}")
+    K = min(v["t"].shape[0] for v in veh.values()) - 1
+    K1 = K + 1
+    nf, nl = len(fids), len(lids)
+    x = np.stack([_fit(veh[i]["x"], K1, (3,)) for i in fids], axis=1)
+    v = np.stack([_fit(veh[i]["v"], K1, (3,)) for i in fids], axis=1)
+    m_true = np.stack([_fit(veh[i]["m_true"], K1, ()) for i in fids], axis=1)
+    u_applied = np.stack([_fit(veh[i]["u_applied"], K, (3,)) for i in fids], axis=1)
+    saturated = np.stack([_fit(veh[i]["saturated"], K, (3,), bool) for i in fids], axis=1)
+    failsafe = np.stack([_fit(veh[i].get("failsafe"), K, (), bool) for i in fids], axis=1)
+
+    def sig(name: str, n: int, shape=(3,)) -> np.ndarray:
+        return np.stack([_fit(None if ctl[i] is None else ctl[i][name], n, shape) for i in fids], axis=1)
+
+    e, ev = sig("e", K1), sig("ev", K1)
+    s, nn, u_c = sig("s", K), sig("nn", K), sig("u_c", K)
+    m_hat = sig("m_hat", K, ())
+    xl = np.full((K1, nl, 3), np.nan)
+    vl = np.full((K1, nl, 3), np.nan)
+    recompute = []
+    for col, lid in enumerate(lids):
+        d = load_npz(Path(signals_dir) / f"leader_{lid}.npz")
+        if d is not None and d["x"].shape[0] >= K1 and np.all(np.isfinite(d["x"][:K1])):
+            xl[:, col], vl[:, col] = d["x"][:K1], d["v_alpha"][:K1]
+        else:
+            recompute.append(col)
+    if recompute:
+        leaders = make_leaders(sc)
+        for col in recompute:
+            for k in range(K1):
+                st = leaders[col].step(k)
+                xl[k, col], vl[k, col] = st.x, st.v_alpha
+    hull, target = network_series(sc, x, xl)
+    info = dict(info or {})
+    info["failsafe_steps"] = {int(i): int(failsafe[:, r].sum()) for r, i in enumerate(fids)}
+    info["missing_controller_logs"] = [int(i) for i in fids if ctl[i] is None]
+    info["leaders_recomputed"] = [int(lids[c]) for c in recompute]
+    return RunResult(
+        scenario=sc, status=RunStatus(status), t=np.arange(K1) * sc.clock.dt, x=x, v=v, e=e, ev=ev,
+        hull_distance=hull, target=target, m_true=m_true, x_leaders=xl, v_leaders=vl, s=s, m_hat=m_hat,
+        nn=nn, u_c=u_c, u_applied=u_applied, saturated=saturated, message=message, info=info,
+    )

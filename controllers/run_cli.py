@@ -1,0 +1,234 @@
+"""``fomuav run``: the distributed co-simulation, every part its own process.
+
+    fomuav run [SCENARIO] [--clock lockstep|realtime] [--plant python|fmu[:PATH]] [--out DIR]
+               [--zenoh-config FILE] [--zenoh-topology mesh|router] [--duration S]
+               [--vehicle-processes one|per-uav] [--controller KIND] [--switching KIND]
+               [--delay S] [--setpoint force|acceleration|attitude] [--on-process-loss abort|continue]
+
+Default: Example 2, lockstep clock, Python plant, vehicles in one emulator process, a zenoh
+mesh on 127.0.0.1. It starts the vehicles (``fomuav sitl``), one ``fomuav controller`` per
+follower, one ``fomuav leader`` per leader, and holds the zenoh monitor (mesh) or the router
+session itself; waits until every UAV process is alive (liveliness), runs, stops the vehicles,
+then builds a RunResult from the logs (controllers/gather.py) and writes metrics, plots and
+report with the same code as ``fomuav sim`` (fomuav_link.report.write_run_directory).
+
+Run directory: the ``fomuav sim`` files (scenario.toml, metrics.json, timeseries.npz/.csv,
+PNGs, report.md) plus ``vehicles/`` (vehicle_<i>.tlog, .npz, _summary.json), ``signals/``
+(controller_<i>.npz, leader_<k>.npz), ``logs/`` (each process's stdout/stderr) and
+``processes.json`` (the supervision outcome). Exit status: 0 completed; 1 a process was lost
+(the message names it), a stall or a failed run; 2 bad input; 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fomuav_link.errors import ConfigError, ProcessLost
+from fomuav_link.scenario import Scenario, apply_overrides, dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
+
+from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
+
+__all__ = ["add_arguments", "main", "RunOptions", "DistributedRun", "build_plan", "run_distributed", "resolve_run_scenario"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)")
+    parser.add_argument("--clock", choices=("lockstep", "realtime"), help="clock (default: the scenario's, lockstep)")
+    parser.add_argument("--plant", default="python", help="vehicle plant: python (default) or fmu[:PATH]")
+    parser.add_argument("--out", type=Path, help="run directory (default: runs/run-<scenario>-<time>)")
+    parser.add_argument("--zenoh-config", help="zenoh JSON5 config file for every UAV session (its settings win)")
+    parser.add_argument("--zenoh-topology", choices=("mesh", "router"), help="peers in a mesh or clients of a router "
+                        "(default: scenario.zenoh.topology)")
+    parser.add_argument("--zenoh-port", type=int, help="zenoh base port (default scenario.zenoh.base_port)")
+    parser.add_argument("--sitl-port", type=int, help="vehicles' base UDP port (default scenario.sitl.base_port)")
+    parser.add_argument("--duration", type=float, help="simulated time, s")
+    parser.add_argument("--dt", type=float, help="control step, s")
+    parser.add_argument("--vehicle-processes", choices=("one", "per-uav"), help="one emulator for all vehicles "
+                        "(default) or one process per vehicle")
+    parser.add_argument("--controller", choices=("ftag", "published", "baseline"), help="controller variant")
+    parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
+    parser.add_argument("--memory", choices=("soe", "full"), help="fractional memory")
+    parser.add_argument("--delay", type=float, help="communication delay on every link, s")
+    parser.add_argument("--setpoint", choices=("force", "acceleration", "attitude"), help="setpoint kind on MAVLink")
+    parser.add_argument("--on-process-loss", choices=("abort", "continue"), help="default scenario.run.on_process_loss")
+    parser.add_argument("--signals-every", type=int, default=1,
+                        help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never (default 1)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def resolve_run_scenario(args) -> Scenario:
+    """The scenario file, then the flags (one documented order)."""
+    sc = apply_overrides(load_scenario(args.scenario), controller=args.controller, duration=args.duration,
+                         dt=args.dt, switching=args.switching, delay=args.delay, clock=args.clock,
+                         memory=args.memory)
+    data = scenario_to_dict(sc)
+    for value, section, name in ((args.zenoh_topology, "zenoh", "topology"), (args.zenoh_port, "zenoh", "base_port"),
+                                 (args.sitl_port, "sitl", "base_port"), (args.setpoint, "controller", "setpoint"),
+                                 (args.vehicle_processes, "run", "vehicle_processes"),
+                                 (args.on_process_loss, "run", "on_process_loss")):
+        if value is not None:
+            data.setdefault(section, {})[name] = value
+    return parse_scenario(data)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a resolved scenario: ``plant`` spec, zenoh config file, signal decimation,
+    ``wrap(name) -> prefix`` to start some processes differently (e.g. ``ip netns exec NS``),
+    ``stall_s`` without progress before giving up, ``env`` for the children."""
+
+    plant: str = "python"
+    zenoh_config: str | None = None
+    signals_every: int = 1
+    lease_ms: int = 3000
+    stall_s: float = 60.0
+    wrap: Callable[[str], tuple[str, ...]] | None = None
+    env: dict | None = None
+    extra_controller_args: tuple[str, ...] = ()
+
+
+@dataclass
+class DistributedRun:
+    """What :func:`run_distributed` returns: the supervision outcome, the RunResult (None when the
+    logs could not be read), metrics, and wall time split into start-up and run."""
+
+    supervision: SupervisionResult
+    result: object | None
+    metrics: object | None
+    out: Path
+    info: dict = field(default_factory=dict)
+
+
+def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) -> list[ProcessSpec]:
+    """The processes of a run, in start order: vehicles, leaders, controllers."""
+    vdir, sdir, ldir = out / "vehicles", out / "signals", out / "logs"
+    wrap = opt.wrap or (lambda name: ())
+    specs = []
+    sitl_common = ("--scenario", str(scenario_file), "--log-dir", str(vdir), "--plant", opt.plant)
+    if sc.run.vehicle_processes == "one":
+        ids = ",".join(str(i) for i in sc.follower_ids)
+        name = "vehicles"
+        specs.append(ProcessSpec(name, tuple(fomuav_argv("sitl", "--ids", ids, *sitl_common)), ldir / "vehicles.log",
+                                 (), wrap(name), finishes=False))
+    else:
+        for i in sc.follower_ids:
+            name = f"vehicle {i}"
+            specs.append(ProcessSpec(name, tuple(fomuav_argv("sitl", "--id", str(i), *sitl_common)),
+                                     ldir / f"vehicle_{i}.log", (), wrap(name), finishes=False))
+    zen = ("--lease-ms", str(opt.lease_ms)) + (("--zenoh-config", opt.zenoh_config) if opt.zenoh_config else ())
+    for lid in sc.leader_ids:
+        name = f"leader {lid}"
+        argv = fomuav_argv("leader", "--id", str(lid), "--scenario", str(scenario_file), "--out", str(sdir), *zen)
+        specs.append(ProcessSpec(name, tuple(argv), ldir / f"leader_{lid}.log", (lid,), wrap(name)))
+    for fid in sc.follower_ids:
+        name = f"controller {fid}"
+        argv = fomuav_argv("controller", "--id", str(fid), "--scenario", str(scenario_file), "--out", str(sdir),
+                           "--signals-every", str(opt.signals_every), *zen, *opt.extra_controller_args)
+        specs.append(ProcessSpec(name, tuple(argv), ldir / f"controller_{fid}.log", (fid,), wrap(name)))
+    return specs
+
+
+def _grace_s(sc: Scenario) -> float:
+    """After a loss, long enough for the lost controller's vehicle to enter failsafe and log it."""
+    return max(sc.vehicle_of(i).setpoint_timeout for i in sc.follower_ids) + 0.5
+
+
+def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, progress=None,
+                    write_outputs: bool = True, plots: bool = True, csv: bool = True) -> DistributedRun:
+    """Run ``sc`` as processes (see the module docstring) and write the run directory in ``out``."""
+    from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints  # noqa: PLC0415
+
+    out = Path(out)
+    for sub in ("vehicles", "signals", "logs"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    scenario_file = out / "scenario.resolved.toml"
+    scenario_file.write_text(dump_scenario_toml(sc))
+    specs = build_plan(sc, scenario_file, out, opt)
+    z = sc.zenoh
+    n_uav = len(sc.followers) + len(sc.leaders)
+    steps = sc.clock.steps
+    wall0 = time.monotonic()
+    info: dict = {"clock": sc.clock.mode, "plant": opt.plant, "zenoh_topology": z.topology,
+                  "vehicle_processes": sc.run.vehicle_processes, "processes": len(specs)}
+    mon_ep = monitor_endpoints(z.host, z.base_port, n_uav, z.topology, lease_ms=opt.lease_ms)
+    on_progress = (lambda k: progress(k, steps)) if progress is not None else None
+    with ZenohBus.open(z.run, mon_ep) as bus:
+        sup = Supervisor(specs, bus, policy=sc.run.on_process_loss, grace_s=_grace_s(sc), stall_s=opt.stall_s,
+                         env=opt.env, progress_uav=sc.follower_ids[-1], on_progress=on_progress)
+        with sup:
+            sup.start()
+            try:
+                start_s = sup.wait_alive(sc.run.start_timeout)
+            except ProcessLost as exc:
+                sup.stop()
+                sres = SupervisionResult("process_lost", str(exc), sup._outcomes, 0.0)
+                start_s = time.monotonic() - wall0
+            except KeyboardInterrupt:
+                sup.stop()
+                sres = SupervisionResult("interrupted", "interrupted while starting", sup._outcomes, 0.0)
+                start_s = time.monotonic() - wall0
+            else:
+                sres = sup.supervise(steps)
+            sup.stop()
+            sres.start_s = start_s
+        info["callback_errors_monitor"] = bus.callback_errors.count
+    info["wall_s"] = time.monotonic() - wall0
+    info["run_wall_s"] = sres.elapsed_s
+    info["start_s"] = sres.start_s
+    (out / "processes.json").write_text(json.dumps(sres.to_dict(), indent=2) + "\n")
+    result = metrics = None
+    if write_outputs:
+        from fomuav_link.report import write_run_directory  # noqa: PLC0415
+        from fomuav_link.results import RunStatus  # noqa: PLC0415
+
+        from .gather import collect_result  # noqa: PLC0415
+
+        try:
+            result = collect_result(sc, out / "vehicles", out / "signals", RunStatus(sres.status), sres.message, info)
+        except FileNotFoundError as exc:
+            sres.message += f"; no result: {exc}"
+        else:
+            if sres.elapsed_s > 0 and sres.status == "completed":
+                result.info["real_time_factor"] = steps * sc.clock.dt / sres.elapsed_s
+            result.info["wall_time_s"] = sres.elapsed_s
+            metrics, _ = write_run_directory(result, out, plots=plots, csv=csv)
+    return DistributedRun(sres, result, metrics, out, info)
+
+
+def main(args) -> int:
+    from fomuav_link._cli_sim import ProgressBar, default_out  # noqa: PLC0415 - the sim's own helpers
+
+    sc = resolve_run_scenario(args)
+    if args.plant != "python" and args.plant != "fmu" and not args.plant.startswith("fmu:"):
+        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {args.plant!r}")
+    if args.signals_every < 0:
+        raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
+    out = args.out or default_out("run", sc, f"-{sc.controller.kind}")
+    bar = None if args.quiet else ProgressBar(f"{sc.name}/{sc.controller.kind} ({sc.clock.mode})")
+    opt = RunOptions(plant=args.plant, zenoh_config=args.zenoh_config, signals_every=args.signals_every)
+    run = run_distributed(sc, out, opt, progress=bar, plots=not args.no_plots, csv=not args.no_csv)
+    s = run.supervision
+    if bar is not None and bar.enabled:
+        sys.stderr.write("\n")
+    rtf = run.result.info.get("real_time_factor") if run.result is not None else None
+    print(f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "
+          f"{sc.clock.mode}, {args.plant} plant): {s.status} after {s.elapsed_s:.1f} s wall"
+          + (f" ({rtf:.1f}x real time)" if rtf else "") + f", start-up {s.start_s:.1f} s")
+    if s.message:
+        print(f"  {s.message}")
+    if run.metrics is not None:
+        m = run.metrics
+        print(f"  rms error {m.rms_error:.4g} m, convergence {m.convergence_time:.4g} s, "
+              f"steady hull distance {m.hull_distance_steady:.4g} m, max |u_xy| {m.max_u_horizontal_applied:.4g} N")
+    print(f"  run directory: {out}")
+    if s.status == "interrupted":
+        return 130
+    return 0 if s.status == "completed" else 1
