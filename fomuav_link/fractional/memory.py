@@ -15,9 +15,15 @@ newest committed record has lag 1, and the caller adds its own lag-0 term
            through ``L`` exponential modes, ``W_c[m] ~ sum_l C[c,l]
            exp(-z_l m)``, updated recursively (cost flat in n).
 ``short``  only the last ``window`` lags (a :class:`ShortMemory`). BIASED,
-           not merely less accurate: SPEC section 7 measured, for
+           not merely less accurate: the error does not shrink with the step.
+           SPEC section 7 measured, for short-memory GL on ``y`` itself and
            ``D^0.9 y = -y`` with a 5 s window, an error of 2.1e-2 at every step
-           size and ``y(60)`` 9x too large. Never a default; ask for it by name.
+           size and ``y(60)`` 9x too large. Our short memory drops old
+           *increments* (GLStepper's Caputo form) and is biased the other way:
+           measured here (GLStepper, 5 s window) the max error on [0, 60] is
+           1.46e-2 at h = 0.02, 0.01 and 0.005 alike, and ``y(60)`` is ~1.6e-14
+           instead of 2.75e-3 (the algebraic tail is lost, y decays
+           exponentially). Never a default; ask for it by name.
 
 The ``soe`` backend, exactly (this is the C contract; ``Wn[c][p] = W_c[p]``
 near weights, ``E[l] = exp(-z_l)``, ``F[c][l] = C[c][l] * exp(-z_l*n_near)``)::
@@ -63,9 +69,11 @@ __all__ = [
 class ShortMemory:
     """Short (windowed) memory: keep only lags ``m * dt < window_s``.
 
-    BIASED: the discarded tail of a fractional kernel is not small. SPEC
-    section 7: ``D^0.9 y = -y`` with ``window_s = 5`` is off by 2.1e-2 at every
-    step size and ``y(60)`` is 9x too large. Exists for comparisons only.
+    BIASED: the discarded tail of a fractional kernel is not small, and the
+    error does not shrink with the step (numbers in the module docstring:
+    ``D^0.9 y = -y`` with ``window_s = 5``: max error 1.46e-2 at every h
+    here; SPEC section 7: 2.1e-2 and ``y(60)`` 9x too large for GL on y).
+    Exists for comparisons only.
 
     Fields:
         window_s: window length (s), > 0; ``max(1, round(window_s/dt))`` lags.
@@ -150,16 +158,21 @@ class FullHistory(History):
         channels: C.
         shape: sample shape.
 
-    ``lagged`` multiplies the chronological records by the lag weights and
-    sums with numpy's pairwise summation along the last axis (per row, so
-    batch-independent). Cost O(n) per step.
+    ``lagged`` multiplies the chronological records by the lag weights
+    (channel 0 first, then ``+`` channel 1, ...) and sums with numpy's
+    pairwise summation along the last, contiguous axis (per row, so
+    batch-independent). Cost O(n) per step. Weights are stored reversed
+    (``Wrev[cap-1-m] = W[m]``) so that the slice matching the chronological
+    records has a positive stride.
     """
 
     def __init__(self, weights: Callable[[int, int], np.ndarray], channels: int, shape: tuple):
         self._wfn = weights
         self._C = channels
         self._shape = tuple(shape)
-        self._W = np.zeros((channels, 0))
+        self._P = int(np.prod(self._shape, dtype=np.int64))
+        self._Wfwd = np.zeros((channels, 0))
+        self._Wrev = np.zeros((channels, 0))
         self.reset()
 
     @property
@@ -168,48 +181,54 @@ class FullHistory(History):
 
     def reset(self) -> None:
         self._n = 0
-        self._rec = np.zeros((self._C,) + self._shape + (16,))
+        self._rec = np.zeros((self._C, self._P, 64))
+        self._tmp = np.zeros((2, self._P, 64))
 
     def _ensure(self, cap: int) -> None:
-        if self._W.shape[1] < cap:
-            new = max(cap, 2 * self._W.shape[1], 64)
-            self._W = np.concatenate([self._W, self._wfn(self._W.shape[1], new)], axis=1)
+        if self._Wfwd.shape[1] < cap:
+            new = max(cap, 2 * self._Wfwd.shape[1], 64)
+            self._Wfwd = np.concatenate([self._Wfwd, self._wfn(self._Wfwd.shape[1], new)], axis=1)
+            self._Wrev = np.ascontiguousarray(self._Wfwd[:, ::-1])
         if self._rec.shape[-1] < cap:
             new = max(cap, 2 * self._rec.shape[-1])
-            rec = np.zeros((self._C,) + self._shape + (new,))
+            rec = np.zeros((self._C, self._P, new))
             rec[..., : self._n] = self._rec[..., : self._n]
             self._rec = rec
+            self._tmp = np.zeros((2, self._P, new))
 
     def lagged(self) -> np.ndarray:
         n = self._n
         if n == 0:
             return np.zeros(self._shape)
         self._ensure(n + 1)
-        acc = None
-        for c in range(self._C):
-            t = self._rec[c, ..., :n] * self._W[c, n:0:-1]  # record j has lag n - j
-            acc = t if acc is None else acc + t
-        return np.sum(acc, axis=-1)
+        top = self._Wrev.shape[1] - 1
+        acc, t = self._tmp[0, :, :n], self._tmp[1, :, :n]
+        np.multiply(self._rec[0, :, :n], self._Wrev[0, top - n : top], out=acc)  # record j has lag n - j
+        for c in range(1, self._C):
+            np.multiply(self._rec[c, :, :n], self._Wrev[c, top - n : top], out=t)
+            acc += t
+        return np.add.reduce(acc, axis=-1).reshape(self._shape)
 
     def commit(self, *records: np.ndarray) -> None:
         self._ensure(self._n + 1)
         for c, r in enumerate(records):
-            self._rec[c, ..., self._n] = r
+            self._rec[c, :, self._n] = np.reshape(r, self._P)
         self._n += 1
 
     def get_state(self) -> dict:
-        return {"n": self._n, "records": self._rec[..., : self._n].copy()}
+        rec = self._rec[..., : self._n].reshape((self._C,) + self._shape + (self._n,))
+        return {"n": self._n, "records": rec.copy()}
 
     def set_state(self, state: dict) -> None:
         n = state.get("n")
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
-        rec = _state_array(state, "records", (self._C,) + self._shape + (int(n),))
-        self._n = 0
-        self._rec = np.zeros((self._C,) + self._shape + (max(16, int(n)),))
-        self._ensure(int(n) + 1)
-        self._rec[..., : int(n)] = rec
-        self._n = int(n)
+        n = int(n)
+        rec = _state_array(state, "records", (self._C,) + self._shape + (n,))
+        self.reset()
+        self._ensure(n + 1)
+        self._rec[..., :n] = rec.reshape(self._C, self._P, n)
+        self._n = n
 
 
 class SOEHistory(History):

@@ -212,11 +212,11 @@ class RLIntegral(_Online):
 
     def _step(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         if self._hist is None:
-            self._sum = self._sum + (self._half * a + self._half * b)
+            self._sum = np.asarray(self._sum + (self._half * a + self._half * b))
             out = self._sum.copy()
         else:
             w0 = self._w0
-            out = (w0[0] * a + w0[1] * b) + self._hist.lagged()
+            out = np.asarray((w0[0] * a + w0[1] * b) + self._hist.lagged())
             self._hist.commit(a, b)
         self._n += 1
         self._last = b
@@ -259,8 +259,8 @@ class CaputoDerivative(_Online):
         if self._last is None:
             self._last = x
             return np.zeros(self.shape)
-        d = x - self._last
-        out = self._w0[0] * d + self._hist.lagged()
+        d = np.asarray(x - self._last)
+        out = np.asarray(self._w0[0] * d + self._hist.lagged())
         self._hist.commit(d)
         self._last = x
         self._n += 1

@@ -155,9 +155,9 @@ class GLStepper(_Stepper):
     def step(self, f_n: object) -> np.ndarray:
         """Advance with ``f_n = f(t_n, y_n)``; returns ``y_{n+1}``."""
         f = check_sample(f_n, self.shape, "f_n")
-        dy = self._dta * f - self._hist.lagged()
+        dy = np.asarray(self._dta * f - self._hist.lagged())
         self._hist.commit(dy)
-        self._y = self._y + dy
+        self._y = np.asarray(self._y + dy)
         self._n += 1
         return self._y.copy()
 
@@ -199,9 +199,9 @@ class PIStepper(_Stepper):
         if self._f is None:
             self._f = self._eval(0, self._y)
         fn, k1 = self._f, self._n + 1
-        yp = self.y0 + (self._wp[0] * fn + self._pred.lagged())
+        yp = np.asarray(self.y0 + (self._wp[0] * fn + self._pred.lagged()))
         fp = self._eval(k1, yp)
-        y1 = self.y0 + ((self._wc[0] * fn + self._wc[1] * fp) + self._corr.lagged())
+        y1 = np.asarray(self.y0 + ((self._wc[0] * fn + self._wc[1] * fp) + self._corr.lagged()))
         f1 = self._eval(k1, y1)
         self._pred.commit(fn)
         self._corr.commit(fn, f1)
