@@ -67,9 +67,8 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     ab = b - a  # (e, d)
     ap = p[:, None, :] - a[None, :, :]  # (n, e, d)
     den = (ab * ab).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(den > 0, (ap * ab).sum(axis=2) / den, 0.0)
-    s = np.clip(s, 0.0, 1.0)
+    s = (ap * ab).sum(axis=2) / np.where(den > 0, den, 1.0)  # a zero-length segment: s = 0
+    np.clip(s, 0.0, 1.0, out=s)
     r = ap - s[..., None] * ab
     return np.sqrt((r * r).sum(axis=2))
 
