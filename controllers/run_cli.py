@@ -26,7 +26,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fomuav_link.errors import ConfigError, ProcessLost
@@ -57,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--delay", type=float, help="communication delay on every link, s")
     parser.add_argument("--setpoint", choices=("force", "acceleration", "attitude"), help="setpoint kind on MAVLink")
     parser.add_argument("--on-process-loss", choices=("abort", "continue"), help="default scenario.run.on_process_loss")
+    parser.add_argument("--start-timeout", type=float, help="s for every process to be alive (default scenario.run.start_timeout)")
     parser.add_argument("--signals-every", type=int, default=1,
                         help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never (default 1)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -73,7 +74,8 @@ def resolve_run_scenario(args) -> Scenario:
     for value, section, name in ((args.zenoh_topology, "zenoh", "topology"), (args.zenoh_port, "zenoh", "base_port"),
                                  (args.sitl_port, "sitl", "base_port"), (args.setpoint, "controller", "setpoint"),
                                  (args.vehicle_processes, "run", "vehicle_processes"),
-                                 (args.on_process_loss, "run", "on_process_loss")):
+                                 (args.on_process_loss, "run", "on_process_loss"),
+                                 (args.start_timeout, "run", "start_timeout")):
         if value is not None:
             data.setdefault(section, {})[name] = value
     return parse_scenario(data)
@@ -136,6 +138,18 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
     return specs
 
 
+def resolve_plant(spec: str) -> str:
+    """``python``, ``fmu:PATH`` as given; ``fmu`` becomes ``fmu:<the project's plant FMU>``, built
+    once here (cached) so that vehicle processes do not race to build it."""
+    if spec == "python" or (spec.startswith("fmu:") and len(spec) > 4):
+        return spec
+    if spec != "fmu":
+        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
+    from fmu.build import cached_fmu  # noqa: PLC0415 - only for FMU runs
+
+    return f"fmu:{cached_fmu()}"
+
+
 def _grace_s(sc: Scenario) -> float:
     """After a loss, long enough for the lost controller's vehicle to enter failsafe and log it."""
     return max(sc.vehicle_of(i).setpoint_timeout for i in sc.follower_ids) + 0.5
@@ -151,6 +165,7 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
         (out / sub).mkdir(parents=True, exist_ok=True)
     scenario_file = out / "scenario.resolved.toml"
     scenario_file.write_text(dump_scenario_toml(sc))
+    opt = replace(opt, plant=resolve_plant(opt.plant))
     specs = build_plan(sc, scenario_file, out, opt)
     z = sc.zenoh
     n_uav = len(sc.followers) + len(sc.leaders)
@@ -207,8 +222,7 @@ def main(args) -> int:
     from fomuav_link._cli_sim import ProgressBar, default_out  # noqa: PLC0415 - the sim's own helpers
 
     sc = resolve_run_scenario(args)
-    if args.plant != "python" and args.plant != "fmu" and not args.plant.startswith("fmu:"):
-        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {args.plant!r}")
+    resolve_plant(args.plant) if args.plant != "fmu" else None  # early ConfigError for bad specs
     if args.signals_every < 0:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
     out = args.out or default_out("run", sc, f"-{sc.controller.kind}")

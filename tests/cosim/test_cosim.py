@@ -1,0 +1,145 @@
+"""The distributed co-simulation against the in-process simulator, with real processes.
+
+Every test starts real ``fomuav sitl`` / ``controller`` / ``leader`` processes talking MAVLink
+over UDP and zenoh over TCP on 127.0.0.1 (free ports picked per test), and compares the
+trajectories with :func:`fomuav_link.sim.simulate` on the same scenario with ``wire="mavlink"``.
+Runs are short (0.5-1 s simulated) with boundary-layer switching (SPEC 6).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from controllers.run_cli import RunOptions, run_distributed
+from controllers.swarm import swarm_scenario, with_fields
+from fomuav_link._cli_sim import open_plant
+from fomuav_link.scenario import apply_overrides, load_scenario
+from fomuav_link.sim import simulate
+
+TOL = 1e-9  # m, SPEC 6
+
+
+def _isolate(sc, port_block, **run):
+    n = len(sc.followers) + len(sc.leaders)
+    return with_fields(sc, sitl={"base_port": port_block(n)}, zenoh={"base_port": port_block(n + 1)},
+                       run={"start_timeout": 120.0, **run})
+
+
+def _agree(dist, ref) -> float:
+    assert dist.x.shape == ref.x.shape
+    return float(np.max(np.abs(dist.x - ref.x)))
+
+
+def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_block):
+    out = tmp_path / "run"
+    sitl_port, zenoh_port = port_block(10), port_block(13)
+    cmd = [sys.executable, "-m", "fomuav_link", "run", "--duration", "0.5", "--switching", "boundary",
+           "--out", str(out), "--sitl-port", str(sitl_port), "--zenoh-port", str(zenoh_port),
+           "--start-timeout", "120"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "completed" in proc.stdout
+    for name in ("report.md", "metrics.json", "timeseries.npz", "scenario.toml", "processes.json"):
+        assert (out / name).exists(), name
+    assert len(list(out.glob("*.png"))) >= 4
+    assert len(list((out / "vehicles").glob("vehicle_*.tlog"))) == 10
+    got = np.load(out / "timeseries.npz")
+    sc = apply_overrides(load_scenario("example2"), duration=0.5, switching="boundary")
+    ref = simulate(sc, wire="mavlink")
+    assert np.max(np.abs(got["x"] - ref.x)) <= TOL
+    assert np.max(np.abs(got["m_hat"] - ref.m_hat)) <= 1e-9
+    # the float32 wire matters: the float64 simulation is measurably different
+    assert np.max(np.abs(got["x"] - simulate(sc, wire="none").x)) > 1e-9
+
+
+def test_fmu_plant_run_matches_sim_with_the_fmu(tmp_path, port_block):
+    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=0.5), switching="boundary"), port_block)
+    run = run_distributed(sc, tmp_path, RunOptions(plant="fmu"), plots=False, csv=False)
+    assert run.supervision.status == "completed", run.supervision.message
+    with open_plant("fmu", sc) as plant:
+        ref = simulate(sc, plant=plant, wire="mavlink")
+    assert _agree(run.result, ref) <= TOL
+
+
+def test_delays_change_the_run_and_each_matches_its_simulation(tmp_path, port_block):
+    results = {}
+    for tau in (0.08, 0.2):
+        sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=1.0), switching="boundary", delay=tau), port_block)
+        run = run_distributed(sc, tmp_path / f"tau{tau}", plots=False, csv=False)
+        assert run.supervision.status == "completed", run.supervision.message
+        ref = simulate(sc, wire="mavlink")
+        assert _agree(run.result, ref) <= TOL, f"tau={tau}"
+        results[tau] = run.result.x
+    assert np.max(np.abs(results[0.08] - results[0.2])) > 1e-4
+
+
+def _pid_of(fragment: str, marker: str, timeout: float) -> int:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for d in os.listdir("/proc"):
+            if not d.isdigit():
+                continue
+            try:
+                cmd = Path(f"/proc/{d}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if fragment in cmd and marker in cmd:
+                return int(d)
+        time.sleep(0.05)
+    raise AssertionError(f"no process with {fragment!r}")
+
+
+def _tlog_parses_to_the_end(path: Path) -> int:
+    mlog = mavutil.mavlink_connection(str(path))
+    n = bad = 0
+    while True:
+        m = mlog.recv_msg()
+        if m is None:
+            break
+        n += 1
+        bad += m.get_type() == "BAD_DATA"
+    assert bad == 0, f"{path.name}: {bad} bad records"
+    assert mlog.f.tell() == path.stat().st_size, f"{path.name}: stopped before its end"
+    return n
+
+
+def test_sigkilled_controller_is_detected_and_logs_stay_complete(tmp_path, port_block):
+    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=20.0), switching="boundary"), port_block)
+    box = {}
+    th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
+    th.start()
+    try:
+        pid = _pid_of("controller --id 1 ", str(tmp_path), 120)
+        tlog = tmp_path / "vehicles" / "vehicle_1.tlog"
+        deadline = time.monotonic() + 120
+        while (not tlog.exists() or tlog.stat().st_size < 30_000) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        killed_at = time.time()
+        os.kill(pid, 9)
+    finally:
+        th.join(180)
+    run = box["run"]
+    s = run.supervision
+    assert s.status == "process_lost"
+    assert s.message.startswith("controller 1 (pid") and "SIGKILL" in s.message
+    lost = next(o for o in s.outcomes if o.name == "controller 1")
+    assert lost.detected_by == "liveliness" and lost.returncode == -9
+    assert lost.detected_at - killed_at < 0.1, f"detected {lost.detected_at - killed_at:.3f} s after the kill"
+    veh = np.load(tmp_path / "vehicles" / "vehicle_1.npz")
+    assert veh["failsafe"].any(), "vehicle 1 never entered failsafe"
+    assert not veh["failsafe"][:10].any()
+    for i in sc.follower_ids:
+        assert _tlog_parses_to_the_end(tmp_path / "vehicles" / f"vehicle_{i}.tlog") > 100
+    info = json.loads((tmp_path / "processes.json").read_text())
+    assert info["status"] == "process_lost" and "controller 1" in info["lost"]
+    assert run.result is not None and run.result.status.value == "process_lost"
