@@ -122,7 +122,8 @@ class VehicleLink:
         self.dt = float(dt)
         self.kind = setpoint
         self.m_u, self.g, self.max_thrust = float(m_u), float(g), float(max_thrust)
-        self.ep = MavlinkEndpoint(CONTROLLER_SYSID, CONTROLLER_COMPID, remotes=[self.address],
+        # bind the wildcard address: the vehicle may be on another host (or network namespace)
+        self.ep = MavlinkEndpoint(CONTROLLER_SYSID, CONTROLLER_COMPID, bind=("0.0.0.0", 0), remotes=[self.address],
                                   signing_key=signing_key)
         self.stats = LinkStats()
         self.statustext: list[str] = []
