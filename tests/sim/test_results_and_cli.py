@@ -161,3 +161,13 @@ def test_fomuav_compare_end_to_end(tmp_path):
     data = json.loads((tmp_path / "compare.json").read_text())
     assert set(data) == {"ftag", "baseline", "published"}
     assert all((tmp_path / k / "metrics.json").exists() for k in data)
+
+
+def test_the_simulator_drives_the_fmu_plant_like_the_python_plant(make_scenario):
+    fmu_plant = pytest.importorskip("fmu.plant", reason="the FMU plant package is not part of this build")
+    sc = make_scenario("example1", "ftag", 0.5, switching="boundary")
+    with fmu_plant.FMUPlant(None, sc) as plant:
+        via_fmu = simulate(sc, plant=plant)
+    via_python = simulate(sc)
+    assert via_fmu.status is RunStatus.COMPLETED
+    assert np.max(np.abs(via_fmu.x - via_python.x)) < 1e-9
