@@ -51,6 +51,6 @@ def check_sample(x: object, shape: tuple, name: str) -> np.ndarray:
         raise ConfigError(f"{name} must be a numeric array of shape {shape}, got {type(x).__name__}") from None
     if a.shape != shape:
         raise ConfigError(f"{name} has shape {a.shape}, expected {shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ConfigError(f"{name} contains NaN or Inf")
     return a

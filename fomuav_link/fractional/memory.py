@@ -274,32 +274,38 @@ class SOEHistory(History):
         return self._nn
 
     def reset(self) -> None:
-        M, L, P = self._M, self.n_exponentials, self._P
+        M, L, P, C = self._M, self.n_exponentials, self._P, self._C
         self._n = 0
         self._pos = 0
         # internal layout: lag/mode index first, flattened sample last (P,)
-        self._ring = np.zeros((self._C, 2 * M, P))
+        self._ring = np.zeros((C, 2 * M, P))
         self._work = np.zeros((M + L, P))
         self._cs = np.empty_like(self._work)
-        self._tmpM = np.empty((M, P))
+        self._tmpCM = np.empty((C, M, P))
+        self._tmpCL = np.empty((C, L, P))
         self._tmpL = np.empty((L, P))
-        self._tmpL2 = np.empty((L, P))
 
     def _buf(self, c: int) -> np.ndarray:
         return self._ring[c, self._pos : self._pos + self._M]
+
+    def _channel_sum(self, terms: np.ndarray, out: np.ndarray) -> None:
+        # T = ((terms[0] + terms[1]) + terms[2]) ...
+        if self._C == 1:
+            out[...] = terms[0]
+            return
+        np.add(terms[0], terms[1], out=out)
+        for c in range(2, self._C):
+            out += terms[c]
 
     def lagged(self) -> np.ndarray:
         M = self._M
         if self._work.shape[0] == 0:
             return np.zeros(self._shape)
         if M:
-            near = self._work[:M]
-            np.multiply(self._Wn[0], self._buf(0), out=near)
-            for c in range(1, self._C):
-                np.multiply(self._Wn[c], self._buf(c), out=self._tmpM)
-                near += self._tmpM
-        np.cumsum(self._work, axis=0, out=self._cs)
-        return self._cs[-1].reshape(self._shape).copy()
+            np.multiply(self._Wn, self._ring[:, self._pos : self._pos + M], out=self._tmpCM)
+            self._channel_sum(self._tmpCM, self._work[:M])
+        self._work.cumsum(axis=0, out=self._cs)
+        return self._cs[-1].copy().reshape(self._shape)
 
     def commit(self, *records: np.ndarray) -> None:
         M = self._M
@@ -309,18 +315,17 @@ class SOEHistory(History):
         else:
             out = np.stack([np.asarray(r, dtype=float).reshape(self._P) for r in records])
         if self.n_exponentials:
+            np.multiply(self._F, out[:, None, :], out=self._tmpCL)
+            self._channel_sum(self._tmpCL, self._tmpL)
             H = self._work[M:]
-            np.multiply(self._F[0], out[0], out=self._tmpL)
-            for c in range(1, self._C):
-                np.multiply(self._F[c], out[c], out=self._tmpL2)
-                self._tmpL += self._tmpL2
             H *= self._E
             H += self._tmpL
         if M:
+            ring = self._ring
             for c, r in enumerate(records):
-                flat = np.reshape(r, self._P)
-                self._ring[c, new] = flat
-                self._ring[c, new + M] = flat
+                flat = r.reshape(self._P)
+                ring[c, new] = flat
+                ring[c, new + M] = flat
             self._pos = new
         self._n += 1
 
