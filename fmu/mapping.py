@@ -27,7 +27,7 @@ from fomuav_link.errors import ConfigError
 
 from .variables import VARIABLES, VARIANTS, Variant
 
-__all__ = ["REQUIRED", "OPTIONAL_OUTPUTS", "load_mapping", "resolve_mapping", "variant_mapping"]
+__all__ = ["REQUIRED", "OPTIONAL_OUTPUTS", "load_mapping", "resolve_mapping", "variant_mapping", "render_mapping"]
 
 OUR_NAMES = frozenset(v.name for v in VARIABLES)
 #: ports every plant FMU must offer
@@ -88,3 +88,11 @@ def variant_mapping(variant: str | Variant) -> dict[str, str]:
     m = dict(var.renames)
     m.update({name: "" for name in var.omit})
     return m
+
+
+def render_mapping(mapping: Mapping[str, str], title: str = "") -> str:
+    """A mapping as the TOML text :func:`load_mapping` reads."""
+    lines = [f"# {title}"] if title else []
+    lines.append("[map]")
+    lines += [f'{ours} = "{theirs}"' for ours, theirs in mapping.items()]
+    return "\n".join(lines) + "\n"

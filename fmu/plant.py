@@ -37,7 +37,7 @@ from fomuav_link.scenario import AxisSignal, Scenario
 from .mapping import OPTIONAL_OUTPUTS, REQUIRED, resolve_mapping
 from .variables import AXES, MAX_PAYLOAD, MAX_TERMS, VARIABLES
 
-__all__ = ["FMUPlant", "vehicle_params"]
+__all__ = ["FMUPlant", "vehicle_params", "sidecar_mapping_path"]
 
 _TYPE_OF = {v.name: v.type for v in VARIABLES}
 _CAUSALITY_OF = {v.name: v.causality for v in VARIABLES}
@@ -95,6 +95,12 @@ def vehicle_params(scenario: Scenario, vid: int) -> dict[str, Any]:
     return p
 
 
+def sidecar_mapping_path(fmu_path: str | Path) -> Path:
+    """``<dir>/<stem>.map.toml`` for ``<dir>/<stem>.fmu``: the mapping FMUPlant uses by default."""
+    p = Path(fmu_path)
+    return p.with_name(p.stem + ".map.toml")
+
+
 @dataclass(frozen=True)
 class _Port:
     ours: str
@@ -149,6 +155,8 @@ class FMUPlant:
         scenario: the scenario (vehicles, clock, numerics).
         vehicle_ids: followers to host, in this order (default: all followers).
         mapping: our variable name -> FMU variable name (dict or mapping TOML file), see fmu/mapping.py.
+            None: the identity, or the sidecar file ``<fmu stem>.map.toml`` next to the FMU if
+            there is one (``fomuav fmu build --variant integer --out X.fmu`` writes ``X.map.toml``).
 
     Contract (docs/ARCHITECTURE.md "model"): ``reset() -> PlantOutput`` (k = 0),
     ``step(u_c (n, 3) N NEU, k) -> PlantOutput`` (k + 1), ``get_state()`` / ``set_state()``,
@@ -170,7 +178,7 @@ class FMUPlant:
         self.scenario = scenario
         self.vehicle_ids = ids
         self.path = None if path is None else Path(path)
-        self.mapping = resolve_mapping(mapping)
+        self.mapping = resolve_mapping(mapping) if mapping is not None else None  # None: resolved at open
         self.dt = float(scenario.clock.dt)
         self.substeps = int(scenario.clock.plant_substeps)
         self._params = [vehicle_params(scenario, i) for i in ids]  # ConfigError for unknown ids
@@ -209,6 +217,9 @@ class FMUPlant:
             self.path = cached_fmu("fractional")
         if not self.path.is_file():
             raise FMUError(f"FMU not found: {self.path}")
+        if self.mapping is None:
+            sidecar = sidecar_mapping_path(self.path)
+            self.mapping = resolve_mapping(sidecar) if sidecar.is_file() else {}
         try:
             md = fmpy.read_model_description(str(self.path))
         except Exception as exc:  # fmpy raises bare exceptions for bad zips/xml

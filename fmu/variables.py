@@ -129,13 +129,18 @@ PORT_NAMES: tuple[str, ...] = tuple(v.name for v in VARIABLES if v.causality in 
 @dataclass(frozen=True)
 class Variant:
     """An FMU built from these sources: ``model_identifier``, ``renames`` (our name -> its name),
-    ``omit`` (parameters it does not expose) and C ``defines``."""
+    ``omit`` (parameters it does not expose), ``units`` (unit name -> the unit this variant
+    declares instead, e.g. m/s^a -> m/s for a = 1) and C ``defines``."""
 
     model_identifier: str
     description: str
     renames: dict[str, str] = field(default_factory=dict)
     omit: tuple[str, ...] = ()
+    units: dict[str, str] = field(default_factory=dict)
     defines: tuple[str, ...] = ()
+
+    def unit_of(self, unit: str | None) -> str | None:
+        return None if unit is None else self.units.get(unit, unit)
 
     def name_of(self, ours: str) -> str:
         return self.renames.get(ours, ours)
@@ -161,6 +166,7 @@ VARIANTS: dict[str, Variant] = {
         "Integer-order (a = 1) translational UAV plant, other port names (fomuav-link swap test)",
         renames=_INTEGER_RENAMES,
         omit=("alpha",),
+        units={"m/s^a": "m/s"},
         defines=("FOMUAV_FIXED_ALPHA=1.0",),
     ),
 }
@@ -244,7 +250,8 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
     ]
     base = {"s": 's="1"', "N": 'kg="1" m="1" s="-2"', "kg": 'kg="1"', "m": 'm="1"', "m/s2": 'm="1" s="-2"',
             "rad": 'rad="1"', "rad/s": 'rad="1" s="-1"', "1": ""}  # fmt: skip
-    for u in UNITS:
+    base["m/s"] = 'm="1" s="-1"'
+    for u in sorted({variant.unit_of(u) for u in UNITS}):
         if u in base and base[u]:
             lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {base[u]}/></Unit>')
         else:
@@ -272,7 +279,7 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
             attrs += ['variability="continuous"' if v.type == "Real" else 'variability="discrete"', 'initial="calculated"']
         inner = []
         if v.unit is not None:
-            inner.append(f'unit="{escape(v.unit)}"')
+            inner.append(f'unit="{escape(variant.unit_of(v.unit))}"')
         if v.min is not None:
             inner.append(f'min="{_fmt(v.min)}"')
         if v.max is not None:

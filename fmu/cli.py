@@ -1,0 +1,98 @@
+"""``fomuav fmu``: build, locate, inspect and validate the plant FMU.
+
+    fomuav fmu build [--out PATH] [--variant fractional|integer]
+    fomuav fmu path  [--variant ...]          the cached FMU (built on first use)
+    fomuav fmu info PATH                      model identifier, guid, ports, parameters
+    fomuav fmu validate PATH                  fmpy's validation; exit 1 on any problem
+
+A variant with other port names (``integer``) also gets ``<stem>.map.toml``
+beside it, the mapping FMUPlant reads by default (so ``fomuav sitl --plant
+fmu:PATH`` drives it unchanged). Without ``--out`` the FMU goes to the cache (``$FOMUAV_CACHE`` or
+``~/.cache/fomuav-link``) keyed by a hash of the sources; the path is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fomuav_link.errors import ConfigError
+
+from .variables import VARIANTS
+
+__all__ = ["add_arguments", "main"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="fmu_command", metavar="ACTION")
+    b = sub.add_parser("build", help="compile the C sources and pack the .fmu")
+    b.add_argument("--out", type=Path, default=None, help="where to write the .fmu (default: the cache)")
+    b.add_argument("--variant", choices=sorted(VARIANTS), default="fractional", help="which FMU (default fractional)")
+    p = sub.add_parser("path", help="print the cached FMU's path (building it on first use)")
+    p.add_argument("--variant", choices=sorted(VARIANTS), default="fractional")
+    i = sub.add_parser("info", help="describe an FMU: identifier, guid, ports, parameters")
+    i.add_argument("path", type=Path)
+    v = sub.add_parser("validate", help="validate an FMU with fmpy (0 problems expected)")
+    v.add_argument("path", type=Path)
+
+
+def _info(path: Path) -> int:
+    import fmpy  # noqa: PLC0415
+
+    if not path.is_file():
+        raise ConfigError(f"path: no such FMU: {path}")
+    md = fmpy.read_model_description(str(path))
+    cs = md.coSimulation
+    print(f"{path}")
+    print(f"  FMI {md.fmiVersion}, model {md.modelName!r}, guid {md.guid}")
+    if cs is not None:
+        print(
+            f"  co-simulation: modelIdentifier {cs.modelIdentifier}, canGetAndSetFMUstate {cs.canGetAndSetFMUstate}, "
+            f"canSerializeFMUstate {cs.canSerializeFMUstate}, "
+            f"canHandleVariableCommunicationStepSize {cs.canHandleVariableCommunicationStepSize}"
+        )
+    for causality in ("input", "output", "parameter"):
+        vs = [v for v in md.modelVariables if v.causality == causality]
+        print(f"  {causality}s ({len(vs)}):")
+        for v in vs:
+            unit = f" [{v.unit}]" if v.unit else ""
+            start = f" = {v.start}" if v.start is not None else ""
+            print(f"    {v.name}: {v.type}{unit}{start}  (vr {v.valueReference})")
+    return 0
+
+
+def _validate(path: Path) -> int:
+    from fmpy.validation import validate_fmu  # noqa: PLC0415
+
+    if not path.is_file():
+        raise ConfigError(f"path: no such FMU: {path}")
+    problems = validate_fmu(str(path))
+    for p in problems:
+        print(f"problem: {p}")
+    print(f"{path}: {len(problems)} problem(s)")
+    return 1 if problems else 0
+
+
+def main(args: argparse.Namespace) -> int:
+    from .build import build_fmu, cached_fmu  # noqa: PLC0415
+    from .mapping import render_mapping, variant_mapping  # noqa: PLC0415
+    from .plant import sidecar_mapping_path  # noqa: PLC0415
+
+    cmd = getattr(args, "fmu_command", None)
+    if cmd == "build":
+        out = build_fmu(args.out, args.variant) if args.out is not None else cached_fmu(args.variant)
+        print(out)
+        mapping = variant_mapping(args.variant)
+        if mapping:  # other port names: write the sidecar mapping FMUPlant picks up
+            side = sidecar_mapping_path(out)
+            side.write_text(render_mapping(mapping, f"our name -> {VARIANTS[args.variant].model_identifier} name"))
+            print(side)
+        return 0
+    if cmd == "path":
+        print(cached_fmu(args.variant))
+        return 0
+    if cmd == "info":
+        return _info(args.path)
+    if cmd == "validate":
+        return _validate(args.path)
+    raise ConfigError("fmu: give an action: build, path, info or validate (see fomuav fmu --help)")
