@@ -96,7 +96,7 @@ def parse_udp_url(url: str) -> Address:
             text = text[len(prefix) :]
             break
     host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+    if not sep or not host or ":" in host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"--out: expected udp:HOST:PORT, got {url!r}")
     return host, int(port)
 
