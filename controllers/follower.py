@@ -22,8 +22,8 @@ Real-time clock: the vehicle steps on the wall clock; the follower takes the new
 otherwise evaluates a late neighbour at its newest sample (counted as ``late``).
 
 Outputs ``<out>/controller_<i>.npz``: ``k`` (K+1,), ``x``, ``v`` (K+1, 3) as read, ``e``, ``ev``
-(K+1, 3), ``s``, ``nn``, ``u_c`` (K, 3), ``m_hat`` (K,), ``step_wall`` (K+1,) wall time of each
-step's telemetry (s since the start), counters in ``stats_json``; written on every exit path.
+(K+1, 3), ``s``, ``nn``, ``u_c`` (K, 3), ``m_hat`` (K,), ``step_wall`` (K+1,) wall time at which each
+step's telemetry was read (s since the Unix epoch), counters in ``stats_json``; written on every exit path.
 """
 
 from __future__ import annotations
@@ -147,8 +147,6 @@ class Follower:
                 else:
                     alive.discard(u)
                     inbox.lose(u)
-                    if u in hist:
-                        st.lost_neighbours.append(u)
 
             for s in senders:
                 self.bus.subscribe(s, inbox, measure_latency=self.realtime)
@@ -172,8 +170,7 @@ class Follower:
             st.status = "running"
             leader_sign = ctrl.leader_sign
             weights = [np.float64(ln.weight) for ln in links]
-            t_start = time.monotonic()
-            k = 0
+            k = k_ctrl = 0
             while k <= steps:
                 t0 = time.monotonic()
                 k_read, x, v = self.link.wait_state(k, self.step_timeout, newest=self.realtime)
@@ -184,7 +181,7 @@ class Follower:
                     k = k_read
                     if k > steps:
                         break
-                rec["step_wall"][k] = t1 - t_start
+                rec["step_wall"][k] = time.time()
                 rec["x"][k], rec["v"][k] = x, v
                 pub.add(k, k * dt, x, v)
                 if k == steps:
@@ -203,6 +200,8 @@ class Follower:
                     if fresh.size:
                         buf = fresh if buf.size == 0 else np.concatenate((buf, fresh))
                     take = int(np.searchsorted(buf["k"], need, side="right"))
+                    if take == 0 and h.newest_step is None and buf.size:
+                        take = 1  # real time: a late starter's first sample is newer than needed
                     for r in buf[:take]:
                         h.add(int(r["k"]), r["x"], r["v"])
                     pending[j] = buf[take:]
@@ -217,7 +216,14 @@ class Follower:
                 if k == steps:
                     st.steps_done = k
                     break
+                while k_ctrl < k:  # real time, steps skipped: the controller's memory needs every step
+                    skipped = ctrl.step(k_ctrl, e, ev, x[None, :], v[None, :])  # held errors, not sent
+                    rec["e"][k_ctrl], rec["ev"][k_ctrl] = e[0], ev[0]
+                    rec["s"][k_ctrl], rec["nn"][k_ctrl] = skipped.s[0], skipped.nn[0]
+                    rec["u_c"][k_ctrl], rec["m_hat"][k_ctrl] = skipped.u_c[0], skipped.m_hat[0]
+                    k_ctrl += 1
                 out = ctrl.step(k, e, ev, x[None, :], v[None, :])
+                k_ctrl = k + 1
                 u = out.u_c[0]
                 if not np.all(np.isfinite(u)):
                     raise NumericalError(f"follower {uav}: commanded force became non-finite at step {k}")
@@ -244,6 +250,7 @@ class Follower:
             if self.bus.callback_errors.first:
                 st.message += f" (first callback error: {self.bus.callback_errors.first})"
             st.inbox_gaps = inbox.gaps
+            st.lost_neighbours = sorted(inbox.lost)
             latency = getattr(self.bus, "latency", None)
             st.latency = latency.summary() if latency is not None else {}
             st.link = asdict(self.link.stats)
@@ -258,6 +265,8 @@ class Follower:
         if not self.realtime:
             inbox.wait_for(needs, timeout=self.step_timeout)
             return
+        # every neighbour's first sample is needed whatever the clock (nothing to hold before it)
+        inbox.wait_for({j: 0 for j in needs}, timeout=self.step_timeout)
         try:
             inbox.wait_for(needs, timeout=max(0.0, t_read + self.rt_wait * dt - time.monotonic()))
         except TimeoutError:

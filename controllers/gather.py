@@ -23,7 +23,7 @@ import numpy as np
 from fomuav_link.results import RunResult, RunStatus
 from fomuav_link.scenario import Scenario
 
-__all__ = ["collect_result", "load_npz"]
+__all__ = ["collect_result", "load_npz", "run_statistics"]
 
 
 def load_npz(path: Path) -> dict[str, np.ndarray] | None:
@@ -94,3 +94,69 @@ def collect_result(sc: Scenario, vehicles_dir: Path, signals_dir: Path, status: 
         hull_distance=hull, target=target, m_true=m_true, x_leaders=xl, v_leaders=vl, s=s, m_hat=m_hat,
         nn=nn, u_c=u_c, u_applied=u_applied, saturated=saturated, message=message, info=info,
     )
+
+
+def _pct(a: np.ndarray) -> dict:
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {}
+    return {"mean": float(a.mean()), "p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())}
+
+
+def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
+    """Counters of a distributed run from its logs: per follower wall time blocked on the vehicle
+    and on neighbours and computing (s), deadline misses and late neighbour samples (real time),
+    transport latency (s); per vehicle process late steps and deadline misses; step-interval
+    jitter (|interval - dt| of the followers' telemetry arrivals, s); the stepping wall time (first
+    follower at step 0 to last follower at the final step, s) and its real-time factor."""
+    import json  # noqa: PLC0415
+
+    out: dict = {"followers": {}, "vehicles": {}}
+    intervals = []
+    lat = []
+    first, last = [], []
+    for i in sc.follower_ids:
+        d = load_npz(Path(signals_dir) / f"controller_{i}.npz")
+        if d is None:
+            continue
+        if np.isfinite(d["step_wall"][0]) and np.isfinite(d["step_wall"][-1]):
+            first.append(d["step_wall"][0])
+            last.append(d["step_wall"][-1])
+        st = json.loads(str(d["stats_json"]))
+        out["followers"][int(i)] = {k: st.get(k) for k in (
+            "status", "steps_done", "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses",
+            "late_neighbour_samples", "callback_errors", "inbox_gaps", "batch_size", "latency")}
+        w = d["step_wall"]
+        intervals.append(np.diff(w[np.isfinite(w)]))
+        if st.get("latency"):
+            lat.append(st["latency"])
+    for i in sc.follower_ids:
+        p = Path(vehicles_dir) / f"vehicle_{i}_summary.json"
+        if p.exists():
+            v = json.loads(p.read_text())
+            out["vehicles"][int(i)] = {k: v.get(k) for k in (
+                "steps_done", "late_steps", "deadline_misses", "failsafe_entries", "failsafe_steps",
+                "rejected_total", "setpoints_accepted")}
+    fol = out["followers"].values()
+    tot = {k: float(sum((f.get(k) or 0) for f in fol)) for k in (
+        "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses", "late_neighbour_samples",
+        "callback_errors")}
+    if intervals:
+        iv = np.concatenate(intervals)
+        tot["step_interval_s"] = _pct(iv)
+        tot["step_jitter_s"] = _pct(np.abs(iv - sc.clock.dt))
+    if lat:
+        tot["latency_p50_s"] = float(np.median([x["p50"] for x in lat]))
+        tot["latency_p99_s"] = float(max(x["p99"] for x in lat))
+        tot["latency_max_s"] = float(max(x["max"] for x in lat))
+    veh = out["vehicles"].values()
+    tot["vehicle_deadline_misses_max"] = max((v.get("deadline_misses") or 0) for v in veh) if veh else 0
+    tot["vehicle_late_steps_max"] = max((v.get("late_steps") or 0) for v in veh) if veh else 0
+    tot["failsafe_steps"] = sum((v.get("failsafe_steps") or 0) for v in veh)
+    if first and len(last) == len(sc.follower_ids):
+        # from the first follower reading step 0 to the last one reading the final step
+        tot["stepping_wall_s"] = float(max(last) - min(first))
+        tot["real_time_factor"] = sc.clock.steps * sc.clock.dt / tot["stepping_wall_s"]
+    out["totals"] = tot
+    return out

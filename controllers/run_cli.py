@@ -204,15 +204,18 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
         from fomuav_link.report import write_run_directory  # noqa: PLC0415
         from fomuav_link.results import RunStatus  # noqa: PLC0415
 
-        from .gather import collect_result  # noqa: PLC0415
+        from .gather import collect_result, run_statistics  # noqa: PLC0415
 
+        info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
+        (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
         try:
             result = collect_result(sc, out / "vehicles", out / "signals", RunStatus(sres.status), sres.message, info)
         except FileNotFoundError as exc:
             sres.message += f"; no result: {exc}"
         else:
-            if sres.elapsed_s > 0 and sres.status == "completed":
-                result.info["real_time_factor"] = steps * sc.clock.dt / sres.elapsed_s
+            rtf = info["statistics"]["totals"].get("real_time_factor")
+            if rtf is not None and sres.status == "completed":
+                result.info["real_time_factor"] = rtf
             result.info["wall_time_s"] = sres.elapsed_s
             metrics, _ = write_run_directory(result, out, plots=plots, csv=csv)
     return DistributedRun(sres, result, metrics, out, info)
@@ -232,16 +235,24 @@ def main(args) -> int:
     s = run.supervision
     if bar is not None and bar.enabled:
         sys.stderr.write("\n")
-    rtf = run.result.info.get("real_time_factor") if run.result is not None else None
+    rtf = run.result.info.get("real_time_factor") if run.result is not None and sc.clock.mode == "lockstep" else None
     print(f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "
           f"{sc.clock.mode}, {args.plant} plant): {s.status} after {s.elapsed_s:.1f} s wall"
-          + (f" ({rtf:.1f}x real time)" if rtf else "") + f", start-up {s.start_s:.1f} s")
+          + (f" (stepping at {rtf:.2f}x real time)" if rtf else "") + f", start-up {s.start_s:.1f} s")
     if s.message:
         print(f"  {s.message}")
     if run.metrics is not None:
         m = run.metrics
         print(f"  rms error {m.rms_error:.4g} m, convergence {m.convergence_time:.4g} s, "
               f"steady hull distance {m.hull_distance_steady:.4g} m, max |u_xy| {m.max_u_horizontal_applied:.4g} N")
+    tot = run.info.get("statistics", {}).get("totals", {})
+    if sc.clock.mode == "realtime" and tot:
+        jit = tot.get("step_jitter_s", {})
+        print(f"  real time: vehicle deadline misses (max over processes) {tot['vehicle_deadline_misses_max']}, "
+              f"late steps {tot['vehicle_late_steps_max']}; controller deadline misses {tot['deadline_misses']:.0f}, "
+              f"late neighbour samples {tot['late_neighbour_samples']:.0f}; step jitter p99 "
+              f"{1e3 * jit.get('p99', float('nan')):.2f} ms; zenoh latency p50 "
+              f"{1e3 * tot.get('latency_p50_s', float('nan')):.2f} ms, p99 {1e3 * tot.get('latency_p99_s', float('nan')):.2f} ms")
     print(f"  run directory: {out}")
     if s.status == "interrupted":
         return 130

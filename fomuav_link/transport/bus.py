@@ -64,7 +64,7 @@ class StateBatch:
     """Consecutive state records of one UAV.
 
     ``uav`` global id; ``records`` a ``STATE_DTYPE`` array of shape (m,), steps strictly
-    increasing by one; ``final`` marks the publisher's last batch (no more records follow).
+    increasing (by one in lockstep); ``final`` marks the publisher's last batch (no more records follow).
     """
 
     uav: int

@@ -19,7 +19,8 @@ Binary layout of one ``state`` message (little-endian, 24-byte header, then
     12     4    uint32   reserved (0)
     16     8    int64    sender wall clock at publication, ns since the Unix epoch
                          (CLOCK_REALTIME; used only to measure transport latency)
-    24 + 64 r:  one record r (r = 0 .. count-1), consecutive control steps
+    24 + 64 r:  one record r (r = 0 .. count-1), strictly increasing control steps
+                (consecutive in lockstep; the real-time clock may skip steps)
            8    int64    k, control step
            8    float64  t = k * dt, s (simulated time; zenoh peers do not stamp samples)
            24   float64  x[3], position, m, NEU
@@ -109,7 +110,7 @@ def encode_batch(batch: StateBatch, sent_ns: int | None = None) -> bytes:
 
 def decode_batch(data: bytes) -> tuple[StateBatch, int]:
     """``(batch, sent_ns)`` from the bytes of one ``state`` message; :class:`ProtocolError` if
-    the magic, version or length is wrong or the steps are not consecutive."""
+    the magic, version or length is wrong or the steps do not increase."""
     if len(data) < HEADER.size:
         raise ProtocolError(f"state message: {len(data)} bytes, shorter than the {HEADER.size}-byte header")
     magic, version, flags, uav, count, _res, sent_ns = HEADER.unpack_from(data, 0)
@@ -121,8 +122,8 @@ def decode_batch(data: bytes) -> tuple[StateBatch, int]:
     if len(data) != want:
         raise ProtocolError(f"state message of uav {uav}: {len(data)} bytes for {count} records (expected {want})")
     rec = np.frombuffer(data, dtype=STATE_DTYPE, count=count, offset=HEADER.size)
-    if count > 1 and np.any(np.diff(rec["k"]) != 1):
-        raise ProtocolError(f"state message of uav {uav}: steps are not consecutive")
+    if count > 1 and np.any(np.diff(rec["k"]) < 1):
+        raise ProtocolError(f"state message of uav {uav}: steps are not increasing")
     return StateBatch(uav=int(uav), records=rec, final=bool(flags & FLAG_FINAL)), int(sent_ns)
 
 

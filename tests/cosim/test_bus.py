@@ -66,6 +66,7 @@ def test_layout_is_the_documented_one():
         (lambda d: d[:4] + bytes([9]) + d[5:], "version 9"),
         (lambda d: d[:-1], "bytes for"),
         (lambda d: d[:10], "shorter than"),
+        (lambda d: d[:24 + 64] + d[24:24 + 64] + d[24 + 128:], "not increasing"),
     ],
 )
 def test_malformed_messages_are_refused(mutate, words):
