@@ -34,7 +34,7 @@ import numpy as np
 from .control import Leader, make_controller
 from .errors import ConfigError, NumericalError
 from .model.plant import FractionalPlant
-from .network import HistoryRing, Topology, build_slot_table, hull_distance, slot_containment_errors, slot_states
+from .network import HistoryRing, Topology, build_slot_table, hull_distance, query_time, slot_containment_errors
 from .results import RunResult, RunStatus
 from .scenario import Scenario
 from .transport.wire import SETPOINT_KINDS, setpoint_roundtrip, telemetry_roundtrip
@@ -61,6 +61,23 @@ def make_leaders(scenario: Scenario) -> list[Leader]:
         )
         for ld in scenario.leaders
     ]
+
+
+class _SlotQuery:
+    """``network.slot_states`` with one ``query_time`` call per distinct link delay instead of one
+    per slot (same function, same ring lookup, so the same bits)."""
+
+    def __init__(self, table, dt: float):
+        self.nf, self.width = table.sender.shape
+        self.dt = dt
+        self.senders = table.sender.reshape(-1)
+        self.delays, inverse = np.unique(table.delay_s.reshape(-1), return_inverse=True)
+        self.inverse = inverse.reshape(-1)
+
+    def __call__(self, ring: HistoryRing, k: int) -> tuple[np.ndarray, np.ndarray]:
+        tq = np.array([query_time(k, self.dt, float(d)) for d in self.delays])[self.inverse]
+        x, v = ring.at(self.senders, tq)
+        return x.reshape(self.nf, self.width, 3), v.reshape(self.nf, self.width, 3)
 
 
 def network_series(scenario: Scenario, x: np.ndarray, x_leaders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,6 +126,7 @@ def simulate(
     wall0 = time.perf_counter()
     topo = Topology.from_scenario(scenario)
     table = build_slot_table(topo)
+    slot_states = _SlotQuery(table, scenario.clock.dt)
     nf, nl = topo.nf, topo.nl
     dt, steps = scenario.clock.dt, scenario.clock.steps
     if plant is None:
@@ -157,7 +175,7 @@ def simulate(
             vl = np.array([s.v_alpha for s in lstates])
             xl_rec[k], vl_rec[k] = xl, vl
             ring.add(k, np.concatenate((x, xl)), np.concatenate((v, vl)))
-            x_nb, v_nb = slot_states(ring, table, k)
+            x_nb, v_nb = slot_states(ring, k)
             e, ev = slot_containment_errors(x, v, x_nb, v_nb, table, leader_sign=ctrl.leader_sign)
             e_rec[k], ev_rec[k] = e, ev
             if k == steps:

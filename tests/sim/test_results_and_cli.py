@@ -171,3 +171,20 @@ def test_the_simulator_drives_the_fmu_plant_like_the_python_plant(make_scenario)
     via_python = simulate(sc)
     assert via_fmu.status is RunStatus.COMPLETED
     assert np.max(np.abs(via_fmu.x - via_python.x)) < 1e-9
+
+
+def test_the_simulators_slot_lookup_is_network_slot_states(make_scenario):
+    from fomuav_link.network import HistoryRing, Topology, build_slot_table, slot_states
+    from fomuav_link.sim import _SlotQuery
+
+    sc = make_scenario("example2", "ftag", 1.0)
+    d = sc.network
+    topo = Topology.from_scenario(sc)
+    table = build_slot_table(topo)
+    ring = HistoryRing(sc.clock.dt, d.delay + 0.05, 12)
+    rng = np.random.default_rng(3)
+    fast = _SlotQuery(table, sc.clock.dt)
+    for k in range(30):
+        ring.add(k, rng.normal(size=(12, 3)), rng.normal(size=(12, 3)))
+        for a, b in zip(fast(ring, k), slot_states(ring, table, k)):
+            assert np.array_equal(a, b)
