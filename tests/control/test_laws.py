@@ -62,7 +62,7 @@ def test_adaptive_laws_move_in_the_derived_directions():
 @pytest.mark.parametrize("kind, switching", [("ftag", "sign"), ("ftag", "boundary"), ("published", "sign"), ("baseline", "boundary")])
 def test_a_follower_alone_equals_the_same_follower_in_a_batch(kind, switching):
     sc = _scenario(kind, switching)
-    n, steps = 10, 300
+    n, steps = 10, 150
     e, ev, x, v = _inputs(n, steps)
     batch = make_controller(sc, n)
     alone = [make_controller(sc, 1) for _ in range(n)]

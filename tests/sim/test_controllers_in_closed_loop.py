@@ -82,3 +82,12 @@ def test_published_runs_to_a_status_and_leaves_the_hull(runs):
     print(f"published, example2, 10 s: {m.status}, steady hull distance {m.hull_distance_steady:.3g} m, "
           f"m_hat at the end {float(np.mean(r.m_hat[-1])):.3g} kg")  # fmt: skip
     assert m.hull_distance_steady > 1.0
+
+
+def test_example2_hull_distance_is_the_delay_lag(make_scenario):
+    """With one control step of delay instead of 80 ms, Example 2's followers sit within 0.1 m of
+    the current hull: the 0.19 m at 80 ms is the lag behind the rotating segment, not a bias."""
+    from fomuav_link.sim import simulate
+
+    m = compute_metrics(simulate(make_scenario("example2", "ftag", 20.0, delay=0.01)))
+    assert m.hull_distance_steady < 0.1
