@@ -11,15 +11,20 @@ from __future__ import annotations
 
 import argparse
 import platform
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+# this file is named like the package it measures: keep its folder off the import path
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from fomuav_link.model.plant import FractionalPlant
-from fomuav_link.scenario import apply_overrides, load_scenario
-from fomuav_link.sim import simulate
-from fmu.build import cached_fmu
-from fmu.plant import FMUPlant
+import numpy as np  # noqa: E402
+
+from fomuav_link.model.plant import FractionalPlant  # noqa: E402
+from fomuav_link.scenario import apply_overrides, load_scenario  # noqa: E402
+from fomuav_link.sim import simulate  # noqa: E402
+from fmu.build import cached_fmu  # noqa: E402
+from fmu.plant import FMUPlant  # noqa: E402
 
 
 def _time_steps(plant, n: int, steps: int) -> float:

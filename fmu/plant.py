@@ -292,7 +292,9 @@ class FMUPlant:
         self._out_vr = (fmi2ValueReference * len(real_out))(*[p.vr for p in real_out])
         self._out_val = (fmi2Real * len(real_out))()
         bool_out = [r.optional[n] for n in ("saturated_x", "saturated_y", "saturated_z") if r.optional[n]]
-        self._bool_names = [p.ours for p in bool_out]
+        self._bool_cols = [AXES.index(p.ours[-1]) for p in bool_out]
+        self._m_col = self._real_names.index("m_true") if "m_true" in self._real_names else None
+        self._u_cols = [self._real_names.index(f"u_{a}") for a in AXES if f"u_{a}" in self._real_names]
         self._bout_vr = (fmi2ValueReference * len(bool_out))(*[p.vr for p in bool_out])
         self._bout_val = (fmi2Boolean * len(bool_out))()
 
@@ -364,31 +366,34 @@ class FMUPlant:
     def _read(self, k: int, u_c: np.ndarray | None) -> PlantOutput:
         n = self.n
         vals = np.empty((n, len(self._real_names)))
-        bools = np.zeros((n, len(self._bool_names)), dtype=bool)
+        view = np.ctypeslib.as_array(self._out_val)
+        bools = np.zeros((n, 3), dtype=bool)
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
             self._call("fmi2GetReal", vid, slave.fmi2GetReal, slave.component, self._out_vr, len(self._out_vr), self._out_val)
-            vals[i] = self._out_val
-            if self._bool_names:
+            vals[i] = view
+            if self._bool_cols:
                 self._call("fmi2GetBoolean", vid, slave.fmi2GetBoolean, slave.component, self._bout_vr,
                            len(self._bout_vr), self._bout_val)  # fmt: skip
-                bools[i] = [bool(b) for b in self._bout_val]
-        col = {name: vals[:, j] for j, name in enumerate(self._real_names)}
+                for j, col in enumerate(self._bool_cols):
+                    bools[i, col] = bool(self._bout_val[j])
         t = k * self.dt
-        x = np.stack([col["x"], col["y"], col["z"]], axis=1)
-        v = np.stack([col["vx"], col["vy"], col["vz"]], axis=1)
+        x, v = vals[:, 0:3].copy(), vals[:, 3:6].copy()  # states come first (_prepare_io)
         fb = self._fallback
-        m_true = col["m_true"].copy() if "m_true" in col else fb.payload.total_mass(t)
+        m_true = vals[:, self._m_col].copy() if self._m_col is not None else fb.payload.total_mass(t)
         if k == 0:  # the contract: no force applied yet
-            u = np.zeros((n, 3))
-            sat = np.zeros((n, 3), dtype=bool)
-        else:
-            act = None
-            if fb is not None and u_c is not None:
-                act = fb.actuator.apply(u_c, t)
-            u = np.stack([col[f"u_{a}"] if f"u_{a}" in col else act.u[:, j] for j, a in enumerate(AXES)], axis=1)
-            sat = np.stack(
-                [bools[:, self._bool_names.index(f"saturated_{a}")] if f"saturated_{a}" in self._bool_names
-                 else act.saturated[:, j] for j, a in enumerate(AXES)], axis=1)  # fmt: skip
+            return PlantOutput(k=0, t=t, x=x, v=v, m_true=m_true, u_applied=np.zeros((n, 3)),
+                               saturated=np.zeros((n, 3), dtype=bool))  # fmt: skip
+        if fb is None:
+            u = vals[:, self._u_cols].copy()
+            return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=bools)
+        act = fb.actuator.apply(u_c, t)  # the Python twin of what the FMU does not report
+        u = act.u.copy()
+        sat = act.saturated.copy()
+        for j, a in enumerate(AXES):
+            if f"u_{a}" in self._real_names:
+                u[:, j] = vals[:, self._real_names.index(f"u_{a}")]
+            if j in self._bool_cols:
+                sat[:, j] = bools[:, j]
         return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=sat)
 
     def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
