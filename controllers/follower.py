@@ -46,7 +46,7 @@ from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox
 from .process import StopRequested, outgoing_delays, receivers_of
 from .vehicle_link import VehicleLink
 
-__all__ = ["FollowerStats", "Follower", "needed_step"]
+__all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
 _T_IMPORT = time.time()
 
@@ -60,6 +60,62 @@ def needed_step(k: int, dt: float, delay_s: float) -> int:
     if abs(steps - m) <= 1e-9 * max(1.0, abs(steps)):
         return max(0, k - m)
     return max(0, k - math.floor(steps))
+
+
+class NeighbourFeed:
+    """One neighbour's records, evaluated at ``t_k - tau`` for a receiver at step ``k``.
+
+    When ``tau/dt`` is a whole number ``m`` (as :func:`~fomuav_link.network.query_time` decides)
+    the value is the record of step ``max(0, k - m)`` itself: exactly what
+    :class:`~fomuav_link.network.DelayedHistory` returns there (``interpolate`` gives ``x_a`` when
+    the query time equals ``t_a``, and the first sample before it), without its per-step
+    bookkeeping. Otherwise records go into a DelayedHistory and it interpolates. A neighbour that
+    has not reached the step (lost and held, or late in real time) is evaluated at its newest
+    record (``late``).
+    """
+
+    def __init__(self, dt: float, delay_s: float):
+        self.dt, self.delay_s = float(dt), float(delay_s)
+        steps = delay_s / dt
+        m = round(steps)
+        self.exact = abs(steps - m) <= 1e-9 * max(1.0, abs(steps))
+        self.m = int(m)
+        self._buf = np.empty(0, dtype=STATE_DTYPE)
+        self._hist = None if self.exact else DelayedHistory(dt, delay_s + 4 * dt)
+
+    def sample(self, k: int, fresh: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(x (1, 3), v (1, 3), late)`` for a receiver at step ``k``; ``fresh`` the records
+        received since the last call (``STATE_DTYPE``)."""
+        buf = self._buf
+        if fresh.size:
+            buf = fresh if buf.size == 0 else np.concatenate((buf, fresh))
+        if self.exact:
+            need = k - self.m
+            ks = buf["k"]
+            if need <= ks[0]:
+                i = 0  # before the first record: the first record (t < 0: the step-0 sample)
+            else:
+                i = need - int(ks[0])
+                if i >= ks.shape[0] or ks[i] != need:  # gaps (real time) or not there yet
+                    i = int(np.searchsorted(ks, need, side="right")) - 1
+            late = int(ks[i]) < need and int(ks[-1]) < need
+            self._buf = buf[i:]
+            r = buf[i]
+            return r["x"][None, :], r["v"][None, :], late
+        h = self._hist
+        need = needed_step(k, self.dt, self.delay_s)
+        take = int(np.searchsorted(buf["k"], need, side="right"))
+        if take == 0 and h.newest_step is None and buf.size:
+            take = 1  # real time: a late starter's first sample is newer than needed
+        for r in buf[:take]:
+            h.add(int(r["k"]), r["x"], r["v"])
+        self._buf = buf[take:]
+        tq = query_time(k, self.dt, self.delay_s)
+        late = not h.ready(tq)
+        if late:
+            tq = h.newest_step * self.dt
+        xj, vj = h.at(tq)
+        return xj[None, :], vj[None, :], late
 
 
 @dataclass
@@ -137,8 +193,7 @@ class Follower:
         wall0 = time.monotonic()
         inbox = StateInbox(senders, hold_lost=self.hold_lost)
         try:
-            hist = {ln.sender: DelayedHistory(dt, ln.delay_s + 4 * dt) for ln in links}
-            pending = {s: np.empty(0, dtype=STATE_DTYPE) for s in senders}
+            feeds = [NeighbourFeed(dt, ln.delay_s) for ln in links]
             alive: set[int] = set()
 
             def on_alive(u: int, up: bool) -> None:
@@ -191,26 +246,10 @@ class Follower:
                 t2 = time.monotonic()
                 st.wait_neighbours_s += t2 - t1
                 samples = []
-                for ln, w in zip(links, weights):
-                    j = ln.sender
-                    h = hist[j]
-                    need = needs[j]
-                    buf = pending[j]
-                    fresh = inbox.drain(j)
-                    if fresh.size:
-                        buf = fresh if buf.size == 0 else np.concatenate((buf, fresh))
-                    take = int(np.searchsorted(buf["k"], need, side="right"))
-                    if take == 0 and h.newest_step is None and buf.size:
-                        take = 1  # real time: a late starter's first sample is newer than needed
-                    for r in buf[:take]:
-                        h.add(int(r["k"]), r["x"], r["v"])
-                    pending[j] = buf[take:]
-                    tq = query_time(k, dt, ln.delay_s)
-                    if not h.ready(tq):  # lost neighbour held, or a late one in real time
-                        st.late_neighbour_samples += 1
-                        tq = h.newest_step * dt
-                    xj, vj = h.at(tq)
-                    samples.append((w, ln.is_leader, xj[None, :], vj[None, :]))
+                for ln, w, feed in zip(links, weights, feeds):
+                    xj, vj, late = feed.sample(k, inbox.drain(ln.sender))
+                    st.late_neighbour_samples += late
+                    samples.append((w, ln.is_leader, xj, vj))
                 e, ev = containment_errors(x[None, :], v[None, :], samples, leader_sign=leader_sign)
                 rec["e"][k], rec["ev"][k] = e[0], ev[0]
                 if k == steps:

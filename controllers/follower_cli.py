@@ -30,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_process_arguments(parser, "follower")
     parser.add_argument("--signals-every", type=int, default=1,
                         help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never")
+    parser.add_argument("--profile", default=None, help="write a cProfile of the run to this file; {id} is replaced by the id (benchmarks)")
     parser.add_argument("--step-timeout", type=float, default=30.0,
                         help="wall s a lockstep wait may take before the process gives up (default 30)")
 
@@ -53,7 +54,16 @@ def main(args) -> int:
             follower = Follower(sc, args.id, bus, link, out, hold_lost=sc.run.on_process_loss == "continue",
                                 start_timeout=sc.run.start_timeout, step_timeout=args.step_timeout,
                                 signals_every=args.signals_every)
-            stats = follower.run()
+            if args.profile:
+                import cProfile  # noqa: PLC0415
+
+                prof = cProfile.Profile()
+                try:
+                    stats = prof.runcall(follower.run)
+                finally:
+                    prof.dump_stats(args.profile.format(id=args.id))
+            else:
+                stats = follower.run()
     except StopRequested as exc:
         print(f"fomuav controller {args.id}: stopped by {exc}", file=sys.stderr)
         return 130

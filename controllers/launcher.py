@@ -25,6 +25,7 @@ was detected and how fast), and one :class:`ProcessOutcome` per process.
 
 from __future__ import annotations
 
+import os
 import queue
 import signal
 import subprocess
@@ -43,6 +44,15 @@ __all__ = [
     "fomuav_argv",
     "describe_returncode",
 ]
+
+
+def _batch_schedule(pid: int) -> bool:
+    """SCHED_BATCH for process ``pid`` (False where refused or unsupported)."""
+    try:
+        os.sched_setscheduler(pid, os.SCHED_BATCH, os.sched_param(0))
+        return True
+    except (AttributeError, OSError):
+        return False
 
 
 def fomuav_argv(subcommand: str, *args: str) -> list[str]:
@@ -147,6 +157,8 @@ class Supervisor:
         on_progress: called with the newest step of ``progress_uav`` about every 0.2 s.
         suspect_s: a token gone without "done" from a process that still runs after this long (s)
             is a loss (a dead child is one at once; a child exiting 0 is not).
+        sched_batch: put every child under SCHED_BATCH (SPEC 7: fewer wake-up preemptions when
+            two dozen processes share two cores).
     """
 
     def __init__(
@@ -163,6 +175,7 @@ class Supervisor:
         progress_uav: int | None = None,
         on_progress: Callable[[int], None] | None = None,
         suspect_s: float = 2.0,
+        sched_batch: bool = True,
     ):
         if policy not in ("abort", "continue"):
             raise ValueError(f"run.on_process_loss: must be 'abort' or 'continue', got {policy!r}")
@@ -190,6 +203,7 @@ class Supervisor:
         self._inbox = None
         self._suspects: dict[int, tuple[int, float]] = {}  # process index -> (uav, time token went)
         self.suspect_s = suspect_s
+        self.sched_batch = sched_batch
 
     # ------------------------------------------------------------------ events
 
@@ -225,6 +239,8 @@ class Supervisor:
                 process_group=0, env=self.env,
             )
             self._procs.append(proc)
+            if self.sched_batch:
+                _batch_schedule(proc.pid)
             self._outcomes.append(ProcessOutcome(spec.name, proc.pid, str(spec.log)))
             for u in spec.uavs:
                 self._owner[u] = idx

@@ -73,7 +73,7 @@ def test_fmu_plant_run_matches_sim_with_the_fmu(tmp_path, port_block):
 
 def test_delays_change_the_run_and_each_matches_its_simulation(tmp_path, port_block):
     results = {}
-    for tau in (0.08, 0.2):
+    for tau in (0.08, 0.2, 0.085):  # 0.085 s: not a whole number of steps, interpolated
         sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=1.0), switching="boundary", delay=tau), port_block)
         run = run_distributed(sc, tmp_path / f"tau{tau}", plots=False, csv=False)
         assert run.supervision.status == "completed", run.supervision.message
@@ -81,6 +81,7 @@ def test_delays_change_the_run_and_each_matches_its_simulation(tmp_path, port_bl
         assert _agree(run.result, ref) <= TOL, f"tau={tau}"
         results[tau] = run.result.x
     assert np.max(np.abs(results[0.08] - results[0.2])) > 1e-4
+    assert np.max(np.abs(results[0.08] - results[0.085])) > 1e-7
 
 
 def _pid_of(fragment: str, marker: str, timeout: float) -> int:
