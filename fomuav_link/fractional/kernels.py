@@ -42,10 +42,12 @@ __all__ = [
     "phi_start",
     "phi_end",
     "phi_const",
+    "exp_libm",
 ]
 
 _SERIES_FROM = 4
 _SERIES_TERMS = 40  # highest power of x = 1/m kept
+_LIBM_BELOW = 4096  # lags below use math (libm), above numpy
 
 
 def _binomials(c: float, kmax: int) -> list[float]:
@@ -55,25 +57,29 @@ def _binomials(c: float, kmax: int) -> list[float]:
     return out
 
 
-def trapezoid_weights(b: float, m_start: int, m_stop: int) -> tuple[np.ndarray, np.ndarray]:
-    """Product-trapezoid weights ``(A_m, B_m)`` for lags ``m_start <= m < m_stop``.
+def _vec(fn):
+    """``fn`` (a ``math`` function) applied elementwise: C libm results, not numpy SIMD."""
+    return lambda x, *args: np.array([fn(float(v), *args) for v in np.ravel(x)]).reshape(np.shape(x))
 
-    Args:
-        b: order of the RL integral, 0 < b <= 1.
-        m_start, m_stop: integer lag range (steps).
 
-    Returns:
-        Two float arrays of shape ``(m_stop - m_start,)``: the weight of the
-        interval's start value and of its end value; multiply by ``dt**b``.
-    """
+_M_POW, _M_EXPM1, _M_LOG1P, _M_EXP = _vec(math.pow), _vec(math.expm1), _vec(math.log1p), _vec(math.exp)
+
+
+def _split(m_start: int, m_stop: int):
+    """Lags below ``_LIBM_BELOW`` (near field, C contract: libm via ``math``) and above (numpy)."""
     m = np.arange(m_start, m_stop, dtype=float)
+    k = int(np.searchsorted(m, _LIBM_BELOW))
+    return m, k
+
+
+def _trapezoid_part(b: float, m: np.ndarray, pw) -> tuple[np.ndarray, np.ndarray]:
     g2 = math.gamma(b + 2.0)
     A = np.empty_like(m)
     B = np.empty_like(m)
     low = m < _SERIES_FROM
     ml = m[low]
-    A[low] = (ml ** (b + 1.0) - (ml - b) * (ml + 1.0) ** b) / g2
-    B[low] = ((ml + 1.0) ** (b + 1.0) - ml**b * (ml + b + 1.0)) / g2
+    A[low] = (pw(ml, b + 1.0) - (ml - b) * pw(ml + 1.0, b)) / g2
+    B[low] = (pw(ml + 1.0, b + 1.0) - pw(ml, b) * (ml + b + 1.0)) / g2
     if np.any(~low):
         mh = m[~low]
         x = 1.0 / mh
@@ -86,25 +92,52 @@ def trapezoid_weights(b: float, m_start: int, m_stop: int) -> tuple[np.ndarray, 
             sb = (sb + cb1[k]) * x
         sa = sa * x  # the loop left x**1 .. ; series starts at x**2
         sb = sb * x
-        scale = mh ** (b + 1.0) / g2
+        scale = pw(mh, b + 1.0) / g2
         A[~low] = scale * sa
         B[~low] = scale * sb
     return A, B
+
+
+def trapezoid_weights(b: float, m_start: int, m_stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """Product-trapezoid weights ``(A_m, B_m)`` for lags ``m_start <= m < m_stop``.
+
+    Args:
+        b: order of the RL integral, 0 < b <= 1.
+        m_start, m_stop: integer lag range (steps).
+
+    Returns:
+        Two float arrays of shape ``(m_stop - m_start,)``: the weight of the
+        interval's start value and of its end value; multiply by ``dt**b``.
+        Lags below 4096 use C's libm ``pow`` (Python's ``math``), so that C
+        reproduces the near-field weights bit for bit; larger lags (full
+        memory only) use numpy's vectorised power.
+    """
+    m, k = _split(m_start, m_stop)
+    A1, B1 = _trapezoid_part(b, m[:k], _M_POW)
+    A2, B2 = _trapezoid_part(b, m[k:], np.power)
+    return np.concatenate([A1, A2]), np.concatenate([B1, B2])
+
+
+def _rectangle_part(b: float, m: np.ndarray, pw, em1, l1p) -> np.ndarray:
+    g1 = math.gamma(b + 1.0)
+    out = np.empty_like(m)
+    pos = m > 0
+    out[~pos] = 1.0 / g1
+    mp = m[pos]
+    out[pos] = pw(mp, b) * em1(b * l1p(1.0 / mp)) / g1
+    return out
 
 
 def rectangle_weights(b: float, m_start: int, m_stop: int) -> np.ndarray:
     """Piecewise-constant product weights ``R_m = ((m+1)**b - m**b)/Gamma(b+1)``.
 
     Shape ``(m_stop - m_start,)``; multiply by ``dt**b``. ``b`` in (0, 1].
+    libm below lag 4096, numpy above (as trapezoid_weights).
     """
-    m = np.arange(m_start, m_stop, dtype=float)
-    g1 = math.gamma(b + 1.0)
-    out = np.empty_like(m)
-    pos = m > 0
-    out[~pos] = 1.0 / g1
-    mp = m[pos]
-    out[pos] = mp**b * np.expm1(b * np.log1p(1.0 / mp)) / g1
-    return out
+    m, k = _split(m_start, m_stop)
+    return np.concatenate(
+        [_rectangle_part(b, m[:k], _M_POW, _M_EXPM1, _M_LOG1P), _rectangle_part(b, m[k:], np.power, np.expm1, np.log1p)]
+    )
 
 
 def l1_weights(a: float, m_start: int, m_stop: int) -> np.ndarray:
@@ -140,6 +173,14 @@ def _phi_series(z: np.ndarray, coef: list[float]) -> np.ndarray:
     return s
 
 
+def _phi(z: np.ndarray, coef: list[float], closed) -> np.ndarray:
+    z = np.asarray(z, dtype=float)
+    out = [
+        float(_phi_series(np.array(v), coef)) if v < _PHI_SERIES_BELOW else closed(float(v)) for v in np.ravel(z)
+    ]
+    return np.array(out).reshape(z.shape)
+
+
 def phi_start(z: np.ndarray) -> np.ndarray:
     """``int_0^1 exp(-z r) r dr`` (weight of an interval's START value), z >= 0.
 
@@ -147,32 +188,28 @@ def phi_start(z: np.ndarray) -> np.ndarray:
     ``exp(-s u0) * dt * (phi_start(z) g_start + phi_end(z) g_end)`` to the
     mode ``int exp(-s (t - tau)) g(tau) dtau``. Series ``sum_{k=0}^{19}
     (-z)**k (k+1)/(k+2)!`` (Horner) for ``z < 1``, else
-    ``(-expm1(-z) - z exp(-z)) / z**2``.
+    ``(-expm1(-z) - z exp(-z)) / z**2`` (libm, elementwise).
     """
-    z = np.asarray(z, dtype=float)
     coef = [(k + 1) / math.factorial(k + 2) for k in range(_PHI_TERMS)]
-    small = z < _PHI_SERIES_BELOW
-    zc = np.where(small, 1.0, z)
-    closed = (-np.expm1(-zc) - zc * np.exp(-zc)) / (zc * zc)
-    return np.where(small, _phi_series(z, coef), closed)
+    return _phi(z, coef, lambda v: (-math.expm1(-v) - v * math.exp(-v)) / (v * v))
 
 
 def phi_end(z: np.ndarray) -> np.ndarray:
     """``int_0^1 exp(-z r) (1 - r) dr`` (weight of an interval's END value), z >= 0.
 
     Series ``sum_{k=0}^{19} (-z)**k / (k+2)!`` (Horner) for ``z < 1``, else
-    ``(z + expm1(-z)) / z**2``.
+    ``(z + expm1(-z)) / z**2`` (libm, elementwise).
     """
-    z = np.asarray(z, dtype=float)
     coef = [1.0 / math.factorial(k + 2) for k in range(_PHI_TERMS)]
-    small = z < _PHI_SERIES_BELOW
-    zc = np.where(small, 1.0, z)
-    closed = (zc + np.expm1(-zc)) / (zc * zc)
-    return np.where(small, _phi_series(z, coef), closed)
+    return _phi(z, coef, lambda v: (v + math.expm1(-v)) / (v * v))
 
 
 def phi_const(z: np.ndarray) -> np.ndarray:
-    """``int_0^1 exp(-z r) dr = -expm1(-z)/z`` (1 at z = 0): piecewise-constant intervals."""
+    """``int_0^1 exp(-z r) dr = -expm1(-z)/z`` (1 at z = 0): piecewise-constant intervals (libm)."""
     z = np.asarray(z, dtype=float)
-    zc = np.where(z > 0, z, 1.0)
-    return np.where(z > 0, -np.expm1(-zc) / zc, 1.0)
+    return np.array([-math.expm1(-v) / v if v > 0 else 1.0 for v in np.ravel(z)]).reshape(z.shape)
+
+
+def exp_libm(x: np.ndarray) -> np.ndarray:
+    """``exp`` elementwise through libm (``math.exp``), as the C code computes it."""
+    return _M_EXP(np.asarray(x, dtype=float))

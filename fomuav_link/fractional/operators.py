@@ -73,7 +73,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ._checks import check_dt, check_order, check_sample, check_shape
-from .kernels import phi_const, phi_end, phi_start, rectangle_weights, trapezoid_weights
+from .kernels import exp_libm, phi_const, phi_end, phi_start, rectangle_weights, trapezoid_weights
 from .memory import FullHistory, History, ShortMemory, SOEHistory, resolve_memory, short_history
 from .soe import build_soe
 
@@ -111,7 +111,7 @@ def make_rl_history(kind: str, order: float, dt: float, shape: tuple, memory, to
         return short_history(near, shape), near[:, 0]
     table = build_soe(order, dt, horizon, tol)
     z = table.rates * dt
-    damp = np.exp(-z * table.n_near)
+    damp = exp_libm(-z * table.n_near)
     if kind == "trapezoid":
         wd = table.weights * dt
         C = np.stack([(wd * phi_start(z)) * damp, (wd * phi_end(z)) * damp])
@@ -120,7 +120,7 @@ def make_rl_history(kind: str, order: float, dt: float, shape: tuple, memory, to
     else:
         C = ((table.weights * phi_const(z)) * damp)[None, :]
     near = weights(0, table.n_near)
-    return SOEHistory(near, np.exp(-z), C, shape), near[:, 0]
+    return SOEHistory(near, exp_libm(-z), C, shape), near[:, 0]
 
 
 class _Online:

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ._checks import check_dt, check_order, check_sample
+from .kernels import exp_libm
 from .memory import FullHistory, History, ShortMemory, SOEHistory, resolve_memory, short_history
 from .operators import make_rl_history
 from .soe import build_soe_gl, gl_history_weights
@@ -62,8 +63,8 @@ def _gl_history(order: float, dt: float, shape: tuple, memory, tol: float, horiz
         return short_history(weights(0, memory.steps(dt)), shape)
     table = build_soe_gl(beta, dt, horizon, tol)
     z = table.rates * dt
-    entry = (table.weights * np.exp(-z * table.n_near))[None, :]
-    return SOEHistory(weights(0, table.n_near), np.exp(-z), entry, shape)
+    entry = (table.weights * exp_libm(-z * table.n_near))[None, :]
+    return SOEHistory(weights(0, table.n_near), exp_libm(-z), entry, shape)
 
 
 class _Stepper:

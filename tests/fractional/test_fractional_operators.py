@@ -100,3 +100,81 @@ def test_rl_of_derivative_order_complement_documented():
     from fomuav_link.fractional import operators
 
     assert "D^(a-1)" in operators.__doc__ and "I^(1-a)" in operators.__doc__
+
+
+def _documented_weights(b: float, m: int) -> tuple[float, float]:
+    """kernels.py's docstring: A_m, B_m (closed form below 4, series in 1/m from 4), libm pow."""
+    g2 = math.gamma(b + 2.0)
+    if m < 4:
+        return (
+            (math.pow(m, b + 1) - (m - b) * math.pow(m + 1, b)) / g2,
+            (math.pow(m + 1, b + 1) - math.pow(m, b) * (m + b + 1)) / g2,
+        )
+    cb, cb1 = [1.0], [1.0]
+    for k in range(1, 41):
+        cb.append(cb[-1] * (b - k + 1) / k)
+        cb1.append(cb1[-1] * (b + 1 - k + 1) / k)
+    x, sa, sb = 1.0 / m, 0.0, 0.0
+    for k in range(40, 1, -1):
+        sa = (sa + (b * cb[k - 1] - cb[k])) * x
+        sb = (sb + cb1[k]) * x
+    scale = math.pow(m, b + 1) / g2
+    return scale * (sa * x), scale * (sb * x)
+
+
+def _documented_phi(z: float) -> tuple[float, float]:
+    if z < 1.0:
+        ca = [(k + 1) / math.factorial(k + 2) for k in range(20)]
+        ce = [1.0 / math.factorial(k + 2) for k in range(20)]
+        sa, se = ca[-1], ce[-1]
+        for k in range(18, -1, -1):
+            sa = sa * (-z) + ca[k]
+            se = se * (-z) + ce[k]
+        return sa, se
+    return (-math.expm1(-z) - z * math.exp(-z)) / (z * z), (z + math.expm1(-z)) / (z * z)
+
+
+def _documented_rl_update(b, dt, horizon, tol, inputs):
+    """The RLIntegral soe update of operators.py's docstring, scalar loops (as C would)."""
+    from fomuav_link.fractional import build_soe
+
+    T = build_soe(b, dt, horizon, tol)  # the table itself is checked in test_fractional_soe
+    nn, L = T.n_near, T.size
+    scale = dt**b
+    Wa = [scale * _documented_weights(b, m)[0] for m in range(nn)]
+    Wb = [scale * _documented_weights(b, m)[1] for m in range(nn)]
+    z = [s * dt for s in T.rates.tolist()]
+    E = [math.exp(-zl) for zl in z]
+    Fa = [((w * dt) * _documented_phi(zl)[0]) * math.exp(-zl * nn) for w, zl in zip(T.weights.tolist(), z)]
+    Fb = [((w * dt) * _documented_phi(zl)[1]) * math.exp(-zl * nn) for w, zl in zip(T.weights.tolist(), z)]
+    bufa, bufb, H = [0.0] * (nn - 1), [0.0] * (nn - 1), [0.0] * L
+    out = []
+    for a, bb in inputs:
+        T0 = Wa[0] * a + Wb[0] * bb
+        S = 0.0
+        for p in range(nn - 1):
+            S = S + (Wa[p + 1] * bufa[p] + Wb[p + 1] * bufb[p])
+        for l in range(L):
+            S = S + H[l]
+        out.append(T0 + S)
+        oa, ob = bufa[nn - 2], bufb[nn - 2]
+        for l in range(L):
+            H[l] = E[l] * H[l] + (Fa[l] * oa + Fb[l] * ob)
+        for p in range(nn - 2, 0, -1):
+            bufa[p], bufb[p] = bufa[p - 1], bufb[p - 1]
+        bufa[0], bufb[0] = a, bb
+    return out
+
+
+@pytest.mark.parametrize("b", [0.25, 0.9])
+def test_soe_update_is_bit_identical_to_the_documented_equations(b):
+    # the C contract: the docstrings' weights and scalar update, transcribed
+    # literally with libm (Python's math), give the operator's numbers to the
+    # last bit (the module avoids numpy's SIMD exp/pow on this path)
+    rng = np.random.default_rng(7)
+    inputs = [(float(x), float(y)) for x, y in rng.standard_normal((400, 2))]
+    dt, horizon = 1e-3, 60.0
+    op = RLIntegral(b, dt, (), horizon=horizon)
+    ours = [float(op.step(a, bb)) for a, bb in inputs]
+    ref = _documented_rl_update(b, dt, horizon, 1e-10, inputs)
+    assert ours == ref
