@@ -43,9 +43,16 @@ call ``step(a, b)`` (the interval ``[t_n, t_{n+1}]``) does, in this order::
     bufa[0] = a;  bufb[0] = b
 
 (So ``H[l]`` holds ``int exp(-s_l (t_{n+1} - tau)) g(tau) dtau`` over the
-intervals with lag >= n_near at the next output.) The sum S starts from 0.0 and
-runs in the index order shown (one sequential sum, near terms then modes); all arithmetic is IEEE double, elementwise per
-component (compile C with ``-ffp-contract=off``: no fused multiply-add).
+intervals with lag >= n_near at the next output.) The sum S starts from
+0.0 and runs in the index order shown (one sequential sum, near terms then
+modes); all arithmetic is IEEE double, elementwise per component (compile C
+with ``-ffp-contract=off``: no fused multiply-add).
+Every ``exp``, ``expm1`` and ``pow`` on this path (near weights, ``E_l``,
+``Fa_l``, ``Fb_l``) is libm's, called through Python's ``math`` (never numpy's
+SIMD versions), so a C transcription reproduces the operator bit for bit;
+``tests/fractional`` holds such a scalar transcription. The one known source
+of last-bit differences is ``Gamma``: CPython's ``math.gamma`` is its own
+code, C has ``tgamma``.
 ``memory="full"`` evaluates the first line exactly (numpy pairwise sum over
 the history); ``ShortMemory`` keeps only lags < its window (biased).
 Order ``b == 1`` is the plain trapezoid running sum
