@@ -144,3 +144,57 @@ def test_sigkilled_controller_is_detected_and_logs_stay_complete(tmp_path, port_
     info = json.loads((tmp_path / "processes.json").read_text())
     assert info["status"] == "process_lost" and "controller 1" in info["lost"]
     assert run.result is not None and run.result.status.value == "process_lost"
+
+
+def _procs_with(marker: str) -> list[int]:
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                if marker in Path(f"/proc/{d}/cmdline").read_bytes().decode(errors="replace"):
+                    pids.append(int(d))
+            except OSError:
+                pass
+    return pids
+
+
+def test_ctrl_c_on_the_launcher_ends_every_child_and_closes_every_log(tmp_path, port_block):
+    out = tmp_path / "run"
+    sc_dir = tmp_path / "sc"
+    sc_dir.mkdir()
+    sc = _isolate(swarm_scenario(3, 1, duration=60.0), port_block)
+    path = sc_dir / "swarm.toml"
+    from fomuav_link.scenario import dump_scenario_toml  # noqa: PLC0415
+
+    path.write_text(dump_scenario_toml(sc))
+    launcher = subprocess.Popen([sys.executable, "-m", "fomuav_link", "run", str(path), "--out", str(out), "--quiet"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        tlog = out / "vehicles" / "vehicle_2.tlog"
+        deadline = time.monotonic() + 120
+        while (not tlog.exists() or tlog.stat().st_size < 20_000) and time.monotonic() < deadline:
+            assert launcher.poll() is None, launcher.stdout.read()
+            time.sleep(0.05)
+        children = set(_procs_with(str(out))) - {launcher.pid}
+        assert len(children) == 5  # emulator, leader, three controllers
+        launcher.send_signal(2)  # what a terminal's Ctrl-C sends to the foreground launcher
+        text, _ = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            launcher.send_signal(2)
+            try:
+                launcher.wait(30)
+            except subprocess.TimeoutExpired:
+                launcher.kill()
+        for pid in _procs_with(str(out)):  # only this test's processes carry its tmp path
+            os.kill(pid, 9)
+    assert launcher.returncode == 130, text
+    assert "interrupted by SIGINT" in text
+    assert _procs_with(str(out)) == []
+    info = json.loads((out / "processes.json").read_text())
+    assert info["status"] == "interrupted"
+    assert {p["status"] for p in info["processes"] if p["name"].startswith("controller")} == {"exit status 130"}
+    for i in sc.follower_ids:
+        assert _tlog_parses_to_the_end(out / "vehicles" / f"vehicle_{i}.tlog") > 100
+        assert (out / "vehicles" / f"vehicle_{i}.npz").exists() and (out / "signals" / f"controller_{i}.npz").exists()
+    assert (out / "report.md").exists()
