@@ -21,7 +21,14 @@ import numpy as np
 
 from .results import RunResult
 
-__all__ = ["CONVERGENCE_THRESHOLD", "Metrics", "compute_metrics", "metric_definitions", "definitions_markdown"]
+__all__ = [
+    "CONVERGENCE_THRESHOLD",
+    "Metrics",
+    "compute_metrics",
+    "metric_definitions",
+    "definitions_markdown",
+    "markdown_cell",
+]
 
 CONVERGENCE_THRESHOLD = 0.1  # m
 
@@ -83,10 +90,15 @@ def metric_definitions() -> list[tuple[str, str, str]]:
     return [(f.name, f.metadata["unit"], f.metadata["definition"]) for f in fields(Metrics)]
 
 
+def markdown_cell(text: str) -> str:
+    """``text`` safe inside a Markdown table cell (pipes escaped)."""
+    return text.replace("|", "\\|")
+
+
 def definitions_markdown() -> str:
     """The definition table as Markdown."""
     rows = ["| metric | unit | definition |", "|---|---|---|"]
-    rows += [f"| `{n}` | {u} | {d} |" for n, u, d in metric_definitions()]
+    rows += [f"| `{n}` | {u} | {markdown_cell(d)} |" for n, u, d in metric_definitions()]
     return "\n".join(rows)
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .metrics import Metrics, compute_metrics, definitions_markdown, metric_definitions
+from .metrics import Metrics, compute_metrics, definitions_markdown, markdown_cell, metric_definitions
 from .plots import PLOT_FILES, write_plots
 from .results import RunResult
 from .scenario import dump_scenario_toml
@@ -71,7 +71,7 @@ def run_report_markdown(result: RunResult, metrics: Metrics, plots: list[str] | 
     lines += ["", "## Metrics", "", "| metric | value | unit | definition |", "|---|---|---|---|"]
     values = metrics.to_dict()
     for name, unit, definition in metric_definitions():
-        lines.append(f"| `{name}` | {_fmt(values[name])} | {unit} | {definition} |")
+        lines.append(f"| `{name}` | {_fmt(values[name])} | {unit} | {markdown_cell(definition)} |")
     lines += [
         "",
         f"Threshold eps = 0.1 m; steady window t >= T/2. Variants: `ftag` = corrected law (SPEC section 3), "

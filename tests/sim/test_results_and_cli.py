@@ -65,6 +65,8 @@ def test_metrics_of_a_hand_made_result():
     d = json.loads(m.to_json())
     assert set(d) == {n for n, _, _ in metric_definitions()}
     assert all(f"`{n}`" in definitions_markdown() for n in d)
+    # a well-formed table: three cells per row (pipes in formulas are escaped)
+    assert all(row.replace("\\|", "").count("|") == 4 for row in definitions_markdown().splitlines())
 
 
 def test_metrics_of_a_run_that_never_converges_are_null_not_numbers():
