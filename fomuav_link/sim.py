@@ -16,7 +16,7 @@ Per control step ``k`` (``t_k = k dt``), vectorised over the followers::
 This is, operation for operation, what the distributed run does (vehicle
 processes, controller processes, zenoh), so the two can be compared to the
 last bit (SPEC section 6). A run whose state becomes non-finite or leaves
-``|x| <= 1e4 m`` ends with status ``diverged`` (the result holds the steps
+``|x| <= 1e3 m`` ends with status ``diverged`` (the result holds the steps
 done), never with an exception.
 
 Distances to the hull and the static targets are derived after the loop
@@ -41,7 +41,7 @@ from .transport.wire import SETPOINT_KINDS, setpoint_roundtrip, telemetry_roundt
 
 __all__ = ["simulate", "network_series", "make_leaders", "DIVERGENCE_LIMIT", "WIRES"]
 
-DIVERGENCE_LIMIT = 1e4  # m
+DIVERGENCE_LIMIT = 1e3  # m: a follower a kilometre out has left a ~10 m hull for good
 WIRES = ("none", "mavlink")
 
 ProgressFn = Callable[[int, int], None]
