@@ -123,6 +123,12 @@ def _nanmax(a: np.ndarray) -> float:
     return float(np.max(a)) if a.size else math.nan
 
 
+def _rms(a: np.ndarray) -> float:
+    # a diverged run's last row may be non-finite: the RMS is over the finite samples
+    a = a[np.isfinite(a)]
+    return float(np.sqrt(np.mean(a**2))) if a.size else math.nan
+
+
 def _mean(a: np.ndarray) -> float:
     return float(np.mean(a)) if a.size else math.nan
 
@@ -159,8 +165,8 @@ def compute_metrics(result: RunResult, threshold: float = CONVERGENCE_THRESHOLD)
     return Metrics(
         status=result.status.value,
         duration=T,
-        rms_error=float(np.sqrt(np.mean(en**2))),
-        rms_error_steady=float(np.sqrt(np.mean(en[steady] ** 2))),
+        rms_error=_rms(en),
+        rms_error_steady=_rms(en[steady]),
         first_entry_time=first,
         convergence_time=_hold_time(t, ok),
         max_error_after_convergence=_nanmax(worst[after]) if np.any(after) else math.nan,
