@@ -13,10 +13,14 @@
  *          shift the near buffer, bufa[0] = a_n, bufb[0] = b_n.
  *   order 1: I = I + ((0.5*h)*a + (0.5*h)*b) whatever the memory.
  *
- * Known last-bit differences from Python (all far below the 1e-12 m contract):
- * Python's math.gamma is CPython's own Lanczos code (here: C99 tgamma); numpy's
- * exp/expm1 may use SIMD code; the series coefficients (k+1)/(k+2)! are exact
- * rationals rounded once in Python, here a double division by a rounded factorial.
+ * Bit-identical to Python (no known difference): every pow, exp, expm1, log, sin, sqrt
+ * below is libm's, and the Python side calls the same libm for each of them (Python's
+ * math module; Gamma through ctypes to this tgamma, fomuav_link/fractional/_libm.py,
+ * because CPython's math.gamma is its own code), never numpy's SIMD versions. The series
+ * coefficients (k+1)/(k+2)! are one correctly rounded division of two exact doubles
+ * ((k+2)! <= 21! is exact in binary64), as Python's int/int division. tgamma and pow
+ * only ever get run-time arguments here, so the compiler cannot fold them (gcc folds
+ * constant calls with MPFR, which may round differently from libm).
  */
 #include <math.h>
 #include <stdlib.h>

@@ -26,6 +26,15 @@ The rectangle (piecewise-constant) weights are ``R_m = A_m + B_m =
 derivative of order ``a`` are the rectangle weights of ``b = 1 - a``.
 Grunwald-Letnikov weights ``w_k = (-1)**k C(a, k)`` (``w_0 = 1``,
 ``w_k = w_{k-1} (1 - (a+1)/k)``).
+
+libm contract (what the FMU's C code reproduces bit for bit): every
+``pow``, ``exp``, ``expm1`` and ``log1p`` here is the C library's, called
+elementwise through Python's ``math`` (never numpy's SIMD versions, which
+differ from libm in the last bit for ~5 % of ``pow`` arguments), at every
+lag; ``Gamma`` is libm's ``tgamma`` (``_libm.tgamma``; CPython's
+``math.gamma`` is its own code). The series coefficients ``(k+1)/(k+2)!``
+are exact rationals rounded once (Python's int/int division; C divides two
+exactly representable doubles, ``(k+2)! <= 21!`` being exact in binary64).
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ._libm import tgamma
 
 __all__ = [
     "trapezoid_weights",
@@ -47,7 +58,6 @@ __all__ = [
 
 _SERIES_FROM = 4
 _SERIES_TERMS = 40  # highest power of x = 1/m kept
-_LIBM_BELOW = 4096  # lags below use math (libm), above numpy
 
 
 def _binomials(c: float, kmax: int) -> list[float]:
@@ -65,15 +75,8 @@ def _vec(fn):
 _M_POW, _M_EXPM1, _M_LOG1P, _M_EXP = _vec(math.pow), _vec(math.expm1), _vec(math.log1p), _vec(math.exp)
 
 
-def _split(m_start: int, m_stop: int):
-    """Lags below ``_LIBM_BELOW`` (near field, C contract: libm via ``math``) and above (numpy)."""
-    m = np.arange(m_start, m_stop, dtype=float)
-    k = int(np.searchsorted(m, _LIBM_BELOW))
-    return m, k
-
-
 def _trapezoid_part(b: float, m: np.ndarray, pw) -> tuple[np.ndarray, np.ndarray]:
-    g2 = math.gamma(b + 2.0)
+    g2 = tgamma(b + 2.0)
     A = np.empty_like(m)
     B = np.empty_like(m)
     low = m < _SERIES_FROM
@@ -108,18 +111,14 @@ def trapezoid_weights(b: float, m_start: int, m_stop: int) -> tuple[np.ndarray, 
     Returns:
         Two float arrays of shape ``(m_stop - m_start,)``: the weight of the
         interval's start value and of its end value; multiply by ``dt**b``.
-        Lags below 4096 use C's libm ``pow`` (Python's ``math``), so that C
-        reproduces the near-field weights bit for bit; larger lags (full
-        memory only) use numpy's vectorised power.
+        libm ``pow`` and ``tgamma`` at every lag (module docstring), so that C
+        reproduces them bit for bit.
     """
-    m, k = _split(m_start, m_stop)
-    A1, B1 = _trapezoid_part(b, m[:k], _M_POW)
-    A2, B2 = _trapezoid_part(b, m[k:], np.power)
-    return np.concatenate([A1, A2]), np.concatenate([B1, B2])
+    return _trapezoid_part(b, np.arange(m_start, m_stop, dtype=float), _M_POW)
 
 
 def _rectangle_part(b: float, m: np.ndarray, pw, em1, l1p) -> np.ndarray:
-    g1 = math.gamma(b + 1.0)
+    g1 = tgamma(b + 1.0)
     out = np.empty_like(m)
     pos = m > 0
     out[~pos] = 1.0 / g1
@@ -132,12 +131,9 @@ def rectangle_weights(b: float, m_start: int, m_stop: int) -> np.ndarray:
     """Piecewise-constant product weights ``R_m = ((m+1)**b - m**b)/Gamma(b+1)``.
 
     Shape ``(m_stop - m_start,)``; multiply by ``dt**b``. ``b`` in (0, 1].
-    libm below lag 4096, numpy above (as trapezoid_weights).
+    libm at every lag (as trapezoid_weights).
     """
-    m, k = _split(m_start, m_stop)
-    return np.concatenate(
-        [_rectangle_part(b, m[:k], _M_POW, _M_EXPM1, _M_LOG1P), _rectangle_part(b, m[k:], np.power, np.expm1, np.log1p)]
-    )
+    return _rectangle_part(b, np.arange(m_start, m_stop, dtype=float), _M_POW, _M_EXPM1, _M_LOG1P)
 
 
 def l1_weights(a: float, m_start: int, m_stop: int) -> np.ndarray:

@@ -49,10 +49,10 @@ modes); all arithmetic is IEEE double, elementwise per component (compile C
 with ``-ffp-contract=off``: no fused multiply-add).
 Every ``exp``, ``expm1`` and ``pow`` on this path (near weights, ``E_l``,
 ``Fa_l``, ``Fb_l``) is libm's, called through Python's ``math`` (never numpy's
-SIMD versions), so a C transcription reproduces the operator bit for bit;
-``tests/fractional`` holds such a scalar transcription. The one known source
-of last-bit differences is ``Gamma``: CPython's ``math.gamma`` is its own
-code, C has ``tgamma``.
+SIMD versions), and ``Gamma`` is libm's ``tgamma`` called through ctypes
+(``_libm.py``: CPython's ``math.gamma`` is its own code), so a C
+transcription reproduces the operator bit for bit; ``tests/fractional``
+holds such a scalar transcription.
 ``memory="full"`` evaluates the first line exactly (numpy pairwise sum over
 the history); ``ShortMemory`` keeps only lags < its window (biased).
 Order ``b == 1`` is the plain trapezoid running sum

@@ -16,9 +16,10 @@ with relative error ``<= tol`` for every ``t`` in ``[n_near*dt, horizon]``.
 C-ready construction (the FMU's C code rebuilds the identical table)
 =====================================================================
 
-Everything is IEEE double; ``log, exp, expm1, sin, sqrt, lgamma, tgamma,
-floor, pow`` are the C99 ``<math.h>`` functions (Python's ``math`` module
-calls the same libm). Inputs: ``beta`` in (0, 1), ``dt > 0``, ``horizon >
+Everything is IEEE double; ``log, exp, expm1, sin, sqrt, tgamma, floor,
+pow`` are the C99 ``<math.h>`` functions (Python's ``math`` module calls the
+same libm; ``tgamma`` is called through ctypes, see ``_libm.py``: CPython's
+``math.gamma`` is not libm's). Inputs: ``beta`` in (0, 1), ``dt > 0``, ``horizon >
 n_near*dt``, ``tol`` in (0, 1e-2], ``n_near`` an integer >= 1 (default
 ``N_NEAR = 10``). Steps, in this order::
 
@@ -85,6 +86,7 @@ import numpy as np
 from scipy import special
 
 from ..errors import ConfigError
+from ._libm import tgamma
 
 __all__ = ["SOETable", "build_soe", "build_soe_gl", "rl_kernel", "gl_history_weights", "N_NEAR"]
 
@@ -196,10 +198,10 @@ def _grid(beta: float, dt: float, horizon: float, tol: float, n_near: int, rho_e
     hx = 2.0 * math.pi * (math.pi / 2.0 - delta) / math.log(
         1.0 + 2.0 * math.pow(math.sin(delta), rho_exp) / eps
     )  # (7)
-    Lh = math.log(2.0 * hx / (eps * math.gamma(1.0 - beta)))  # (8)
+    Lh = math.log(2.0 * hx / (eps * tgamma(1.0 - beta)))  # (8)
     sigma_hi = Lh + (1.0 - beta) * math.log(2.0 * Lh)  # (9)
     x_hi = math.log(sigma_hi / t_min)  # (10)
-    sigma_c = math.pow(24.0 * eps * math.gamma(2.0 - beta), 1.0 / (5.0 - beta))  # (11)
+    sigma_c = math.pow(24.0 * eps * tgamma(2.0 - beta), 1.0 / (5.0 - beta))  # (11)
     x_c = math.log(sigma_c / horizon)  # (12)
     n = int(math.floor((x_hi - x_c) / hx)) + 1  # (13)
     x_l = [x_c + l * hx for l in range(n)]  # (14)

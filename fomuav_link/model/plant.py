@@ -9,7 +9,7 @@ For follower ``i`` (NEU, z up)::
 ``v = v0 + I^a[acc]`` and ``x = x0 + I^a[v]`` with the Riemann-Liouville integral ``I^a``
 (:class:`fomuav_link.fractional.RLIntegral`, product-integration trapezoid).
 
-Discretisation, exactly (the FMU's C code replicates it to 1e-12 m). Control step ``dt``, plant
+Discretisation, exactly (the FMU's C code replicates it bit for bit). Control step ``dt``, plant
 step ``h = dt / substeps``; internal step ``j`` covers ``[t_j, t_{j+1}]`` with ``t_j = j * h``
 computed as that product, ``j = k * substeps + i``. Over a control step ``u_c`` is held; for each
 substep ``i = 0 .. substeps-1``::

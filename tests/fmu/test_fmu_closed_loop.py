@@ -1,11 +1,11 @@
 """Closed loop on Example 2 in-process: the simulator with the FMU plant against the Python plant.
 
-The closed loop amplifies last-bit differences (ftag with the NN and sig(e)^rho terms grows a
-perturbation roughly 50x per second after ~4 s; see bench/results/fmu.md), and the C plant is not
-bit-identical to the Python plant: fomuav_link.fractional computes the SOE decays with numpy's
-SIMD exp and the weights with CPython's own gamma, the C code with libm (exp, tgamma), so a few
-table entries differ in the last bit. Over the first 4 s the amplification has not started and
-the trajectories agree to ~1e-13 m; this test holds that to the 1e-9 m contract.
+The closed loop amplifies last-bit differences (ftag's sig(e)^rho term is non-Lipschitz at 0: a
+perturbation of a few ulps grows roughly 50x per second after ~4 s, see bench/results/fmu.md), so
+agreement over 20 s needs bit-identical plants. Both plants compute the same formulas in the same
+order with the same libm (Gamma included: fomuav_link/fractional/_libm.py), so the whole closed
+loop is bit-identical; the test holds the SPEC's 1e-9 m contract and the bit-identity itself.
+The 60 s runs, sign and boundary switching, are in bench/fmu.py --agreement.
 """
 
 import numpy as np
@@ -15,15 +15,17 @@ from fomuav_link.sim import simulate
 from fmu.plant import FMUPlant
 
 
-def test_example2_closed_loop_with_boundary_layer_matches(fractional_fmu):
-    sc = apply_overrides(load_scenario("example2"), duration=4.0, switching="boundary")
+def test_example2_closed_loop_20s_with_boundary_layer_is_bit_identical(fractional_fmu):
+    sc = apply_overrides(load_scenario("example2"), duration=20.0, switching="boundary")
     assert sc.controller.switching == "boundary"
+    assert sc.clock.dt == 0.01 and sc.clock.plant_substeps == 10 and sc.clock.steps == 2000
     ref = simulate(sc)
     with FMUPlant(fractional_fmu, sc) as plant:
         got = simulate(sc, plant=plant)
     assert ref.status == got.status and got.steps == sc.clock.steps
     dx = float(np.max(np.abs(ref.x - got.x)))
-    print(f"closed loop 4 s, boundary layer: max |x_py - x_fmu| = {dx:.3e} m")
+    print(f"closed loop 20 s, boundary layer: max |x_py - x_fmu| = {dx:.3e} m")
     assert dx <= 1e-9
+    assert np.array_equal(ref.x, got.x) and np.array_equal(ref.v, got.v)
     assert np.array_equal(ref.m_true, got.m_true)
     assert np.max(np.abs(got.x[-1] - got.x[0])) > 0.1  # the swarm moved: not a trivial run

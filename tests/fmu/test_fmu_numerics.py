@@ -79,5 +79,31 @@ def test_open_loop_recorded_inputs_match_the_python_plant(fractional_fmu):
     assert b.t == pytest.approx(60.0)
     assert np.all(np.abs(b.x - x_hold) < 5.0)  # bounded: a meaningful absolute tolerance
     print(f"open loop 60 s: max |x_py - x_fmu| = {worst_x:.3e} m, max |v_py - v_fmu| = {worst_v:.3e}")
-    assert worst_x <= 1e-12, f"positions differ by {worst_x:.3e} m"
-    assert worst_v <= 1e-12
+    # bit-identical: same formulas, same order, the same libm for every transcendental function
+    assert worst_x == 0.0, f"positions differ by {worst_x:.3e} m"
+    assert worst_v == 0.0, f"velocities differ by {worst_v:.3e}"
+
+
+def test_full_memory_beyond_4096_steps_is_bit_identical_to_the_python_plant(fractional_fmu):
+    """Full memory, 5000 internal steps: weights at every lag through libm (pow, tgamma) on both
+    sides and the C code's transcription of numpy's pairwise summation give the same bits."""
+    sc = apply_overrides(load_scenario("example2"), duration=0.5, memory="full")
+    sc = _with_substeps(sc, 100)  # h = 0.1 ms: 5000 internal steps in 50 control steps
+    ids = [3]
+    py = FractionalPlant.from_scenario(sc, ids)
+    rng = np.random.default_rng(11)
+    with FMUPlant(fractional_fmu, sc, ids) as fp:
+        py.reset(), fp.reset()
+        for k in range(sc.clock.steps):
+            u = rng.uniform(-4.0, 4.0, size=(1, 3)) + np.array([0.0, 0.0, 26.0])
+            a, b = py.step(u, k), fp.step(u, k)
+            assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v), f"step {k}: {a.x - b.x}"
+    assert py.k * py.substeps == 5000 and np.max(np.abs(a.x - py.params.x0)) > 1e-3
+
+
+def _with_substeps(sc, substeps):
+    from fomuav_link.scenario import parse_scenario, scenario_to_dict
+
+    data = scenario_to_dict(sc)
+    data["clock"]["plant_substeps"] = substeps
+    return parse_scenario(data)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import math
 
 import numpy as np
@@ -29,6 +31,14 @@ def rl_power(t: np.ndarray, p: float, b: float) -> np.ndarray:
 def caputo_power(t: np.ndarray, p: float, a: float) -> np.ndarray:
     """``D^a t**p = Gamma(p+1)/Gamma(p+1-a) t**(p-a)`` (Caputo, p > 0)."""
     return math.gamma(p + 1) / math.gamma(p + 1 - a) * np.asarray(t, dtype=float) ** (p - a)
+
+
+def c_tgamma(x: float) -> float:
+    """The C library's ``tgamma`` called directly (independently of fomuav_link's ``_libm``):
+    what the FMU's C code computes. Needs a libm shared object (every Linux/macOS has one)."""
+    fn = ctypes.CDLL(ctypes.util.find_library("m")).tgamma
+    fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+    return fn(float(x))
 
 
 def observed_order(errors: list[float], ratio: float = 2.0) -> list[float]:

@@ -67,3 +67,35 @@ def test_mode_interval_integrals(z):
     assert phi_start(np.array(z)) == pytest.approx(es, rel=2e-15)
     assert phi_end(np.array(z)) == pytest.approx(ee, rel=2e-15)
     assert phi_const(np.array(z)) == pytest.approx(es + ee, rel=2e-15)
+
+
+def test_gamma_is_the_c_librarys_tgamma_not_cpythons():
+    from frac_reference import c_tgamma
+
+    from fomuav_link.fractional import _libm
+
+    assert "fallback" not in _libm.tgamma_source()
+    xs = np.linspace(0.05, 4.0, 400)
+    ours = [_libm.tgamma(x) for x in xs]
+    assert ours == [c_tgamma(x) for x in xs]  # bit for bit what C's tgamma returns
+    np.testing.assert_allclose(ours, [math.gamma(x) for x in xs], rtol=1e-15, atol=0)
+    # and the two differ in the last bit often enough that the choice matters
+    assert sum(a != math.gamma(x) for a, x in zip(ours, xs)) > 40
+    # the weights use it: B_0 = 1/Gamma(b+2)
+    assert trapezoid_weights(0.9, 0, 1)[1][0] == 1.0 / c_tgamma(2.9)
+
+
+def test_gamma_falls_back_to_math_gamma_without_libm(monkeypatch):
+    import ctypes.util
+
+    from fomuav_link.fractional import _libm
+
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    _libm._load.cache_clear()
+    try:
+        assert "fallback" in _libm.tgamma_source()
+        assert _libm.tgamma(2.9) == math.gamma(2.9)
+    finally:
+        monkeypatch.undo()
+        _libm._load.cache_clear()
+    assert "fallback" not in _libm.tgamma_source()

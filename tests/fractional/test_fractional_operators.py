@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from frac_reference import caputo_power, observed_order, rl_power
+from frac_reference import c_tgamma, caputo_power, observed_order, rl_power
 
 from fomuav_link.fractional import CaputoDerivative, RLIntegral
 
@@ -104,7 +104,7 @@ def test_rl_of_derivative_order_complement_documented():
 
 def _documented_weights(b: float, m: int) -> tuple[float, float]:
     """kernels.py's docstring: A_m, B_m (closed form below 4, series in 1/m from 4), libm pow."""
-    g2 = math.gamma(b + 2.0)
+    g2 = c_tgamma(b + 2.0)
     if m < 4:
         return (
             (math.pow(m, b + 1) - (m - b) * math.pow(m + 1, b)) / g2,

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from frac_reference import c_tgamma
 
 from fomuav_link.errors import ConfigError
 from fomuav_link.fractional import build_soe, build_soe_gl
@@ -71,10 +72,10 @@ def _transcribed_build(beta: float, dt: float, horizon: float, tol: float, n_nea
     hx0 = math.pi * math.pi / L0
     delta = (1 - beta) * hx0 / (2 * math.pi)
     hx = 2 * math.pi * (math.pi / 2 - delta) / math.log(1 + 2 * math.pow(math.sin(delta), beta - 1) / eps)
-    Lh = math.log(2 * hx / (eps * math.gamma(1 - beta)))
+    Lh = math.log(2 * hx / (eps * c_tgamma(1 - beta)))
     sigma_hi = Lh + (1 - beta) * math.log(2 * Lh)
     x_hi = math.log(sigma_hi / t_min)
-    sigma_c = math.pow(24 * eps * math.gamma(2 - beta), 1 / (5 - beta))
+    sigma_c = math.pow(24 * eps * c_tgamma(2 - beta), 1 / (5 - beta))
     x_c = math.log(sigma_c / horizon)
     N = int(math.floor((x_hi - x_c) / hx)) + 1
     mu = [1 / math.expm1((1 - beta + k) * hx) for k in range(4)]
