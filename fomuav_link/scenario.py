@@ -339,7 +339,10 @@ class ControllerSpec:
 class SitlSpec:
     """Vehicle endpoints: vehicle ``i`` listens on UDP ``host:base_port + i`` (system id i+1,
     component 1); ``home`` is (lat deg, lon deg, alt m AMSL) for GLOBAL_POSITION_INT;
-    ``peer_timeout`` s before a silent client is dropped; ``signing_key`` hex (empty = off)."""
+    ``peer_timeout`` s before a silent client is dropped; ``signing_key`` hex (empty = off).
+    ``lockstep_timeout``: in lockstep, simulated time stands still while a vehicle waits, so its
+    failsafe fires after this many seconds of wall clock without the setpoint of the current step
+    (longer than ``vehicle.setpoint_timeout``: a loaded machine can stall a process for a second)."""
 
     host: str = "127.0.0.1"
     base_port: int = 14540
@@ -348,8 +351,10 @@ class SitlSpec:
     peer_timeout: float = 5.0
     signing_key: str = ""
     out: tuple[str, ...] = ()
+    lockstep_timeout: float = 5.0
 
     def _check(self, path: str) -> None:
+        _require(self.lockstep_timeout > 0, f"{path}.lockstep_timeout", f"must be > 0 s, got {self.lockstep_timeout}")
         _require(1 <= self.base_port <= 65535, f"{path}.base_port", f"must be a UDP port, got {self.base_port}")
         if self.signing_key:
             try:
