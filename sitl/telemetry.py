@@ -32,6 +32,7 @@ to whole control steps and counted in simulated time, phase-locked to ``k = 0``)
  NAMED_VALUE_FLOAT      251     every step, name ``m_true``: true total mass, kg
 =====================  ======  ============================================================
 
+All frames due at one step go out in one UDP datagram (back to back, as MAVLink allows).
 A NAMED_VALUE_INT ``rejected`` (total refused messages) and a STATUSTEXT listing the reasons go
 out at most once a second of wall time when the counters changed.
 """
@@ -69,7 +70,7 @@ _STANDBY, _ACTIVE, _CRITICAL = 3, 4, 5
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius, for the flat-earth GLOBAL_POSITION_INT
 
 MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_GLOBAL_POSITION_INT = 0, 1, 33
-MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE, MSG_NAMED_VALUE_FLOAT = 242, 245, 251
+MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE = 242, 245
 MSG_AUTOPILOT_VERSION = 148
 
 #: stream message id -> default interval, s (0 = every control step)
@@ -82,7 +83,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     MSG_GLOBAL_POSITION_INT: 0.1,
     MSG_EXTENDED_SYS_STATE: 1.0,
     MSG_HOME_POSITION: 1.0,
-    MSG_NAMED_VALUE_FLOAT: 0.0,
+    codec.MSG_NAMED_VALUE_FLOAT: 0.0,
 }
 
 

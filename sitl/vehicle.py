@@ -28,6 +28,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fomuav_link.transport import mavlink_codec as codec
+from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
 
 from . import telemetry as tm
@@ -263,26 +264,31 @@ class VehicleLink:
 
     def send_telemetry(self, full: bool) -> None:
         """Send the streams due at the current step (``full``: every enabled stream, as when
-        re-sending while the lockstep waits)."""
+        re-sending while the lockstep waits), all frames of the step in one datagram."""
         k = self.snapshot.k
+        ep = self.ep
+        frames = []
         for mid, period in self.periods.items():
             if period and (full or k % period == 0):
                 if mid == tm.MSG_HEARTBEAT:
-                    self.send_heartbeat()
-                elif mid in codec.HOT_MESSAGES:
-                    self.ep.send_hot(mid, self._hot_values(mid))
+                    self._last_heartbeat_wall = time.monotonic()
+                if mid in codec.HOT_MESSAGES:
+                    frames.append(ep.pack_hot(mid, self._hot_values(mid)))
                 else:
-                    self.ep.send(self.build(mid))
+                    frames.append(ep.pack(self.build(mid)))
+        ep.send_frames(frames)
 
     def _hot_values(self, mid: int) -> tuple:
         s = self.snapshot
         ms = s.time_boot_ms
         if mid == codec.MSG_LOCAL_POSITION_NED:
-            x, v = s.x, s.v
-            return (ms, x[0], x[1], -x[2], v[0], v[1], -v[2])
+            x, v = wire.neu_to_ned(s.x), wire.neu_to_ned(s.v)
+            return (ms, x[0], x[1], x[2], v[0], v[1], v[2])
         if mid == codec.MSG_ATTITUDE:
             roll, pitch = tm.attitude_from_force(s.u_applied if s.k > 0 else self.hover)
             return (ms, roll, pitch, 0.0, 0.0, 0.0, 0.0)
+        if mid == codec.MSG_NAMED_VALUE_FLOAT:
+            return (ms, b"m_true", s.m_true)
         return (self.p.epoch_us + int(round(s.k * self.p.dt * 1e6)), ms)  # SYSTEM_TIME
 
     def build(self, mid: int):
@@ -305,8 +311,6 @@ class VehicleLink:
             return mav.home_position_encode(
                 int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), 0, 0, 0, [1, 0, 0, 0], 0, 0, 0, 0
             )
-        if mid == tm.MSG_NAMED_VALUE_FLOAT:
-            return mav.named_value_float_encode(s.time_boot_ms, b"m_true", s.m_true)
         if mid == tm.MSG_AUTOPILOT_VERSION:
             zeros8 = [0] * 8
             return mav.autopilot_version_encode(_CAPABILITIES, 0x00010000, 0, 0, 0, zeros8, zeros8, zeros8, 0, 0, self.p.system_id)

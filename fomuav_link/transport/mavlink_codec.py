@@ -14,6 +14,7 @@ that travel every control step, with ``struct`` and a C CRC, and nothing else:
  84    SET_POSITION_TARGET_LOCAL_NED    143        time_boot_ms, target_system, target_component,
                                                    coordinate_frame, type_mask, x, y, z, vx, vy,
                                                    vz, afx, afy, afz, yaw, yaw_rate
+ 251   NAMED_VALUE_FLOAT                170        time_boot_ms, name (bytes, <= 10), value
 =====  ===============================  =========  ===========================================
 
 Encoding (unsigned MAVLink 2 only; signing and every other message go through pymavlink,
@@ -44,6 +45,9 @@ __all__ = [
     "MSG_ATTITUDE",
     "MSG_LOCAL_POSITION_NED",
     "MSG_SET_POSITION_TARGET_LOCAL_NED",
+    "MSG_NAMED_VALUE_FLOAT",
+    "NamedValueFloat",
+    "encode_named_value_float",
     "HOT_MESSAGES",
     "HotSpec",
     "SystemTime",
@@ -86,6 +90,7 @@ MSG_SYSTEM_TIME = 2
 MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_POSITION_TARGET_LOCAL_NED = 84
+MSG_NAMED_VALUE_FLOAT = 251
 
 
 # --------------------------------------------------------------------------- CRC
@@ -181,6 +186,16 @@ class SetPositionTargetLocalNed(NamedTuple):
     get_type = _get_type
 
 
+class NamedValueFloat(NamedTuple):
+    """NAMED_VALUE_FLOAT: time (ms), ``name`` (str when decoded; bytes <= 10 when encoding), value."""
+
+    time_boot_ms: int
+    name: str
+    value: float
+    MSG_NAME = "NAMED_VALUE_FLOAT"
+    get_type = _get_type
+
+
 @dataclass(frozen=True)
 class HotSpec:
     """How one hot message is laid out: ``wire`` struct (fields sorted by size, as MAVLink
@@ -216,6 +231,9 @@ HOT_MESSAGES: dict[int, HotSpec] = {
         (0, 13, 14, 15, 12, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11),
         SetPositionTargetLocalNed,
     ),
+    MSG_NAMED_VALUE_FLOAT: HotSpec(
+        MSG_NAMED_VALUE_FLOAT, "NAMED_VALUE_FLOAT", 170, struct.Struct("<If10s"), (0, 2, 1), NamedValueFloat
+    ),
 }
 
 _HDR = struct.Struct("<BBBBBBBHB")
@@ -232,14 +250,14 @@ def _frame(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, co
 
 def encode(msg_id: int, seq: int, sysid: int, compid: int, values) -> bytes:
     """Unsigned MAVLink 2 frame of hot message ``msg_id`` with ``values`` in XML field order."""
-    spec = HOT_MESSAGES[msg_id]
-    return _frame(msg_id, spec.crc_extra, spec.wire.pack(*spec.to_wire(values)), seq, sysid, compid)
+    return _ENCODERS[msg_id](seq, sysid, compid, *values)
 
 
 _LPN = HOT_MESSAGES[MSG_LOCAL_POSITION_NED].wire
 _ATT = HOT_MESSAGES[MSG_ATTITUDE].wire
 _SYS = HOT_MESSAGES[MSG_SYSTEM_TIME].wire
 _SPT = HOT_MESSAGES[MSG_SET_POSITION_TARGET_LOCAL_NED].wire
+_NVF = HOT_MESSAGES[MSG_NAMED_VALUE_FLOAT].wire
 
 
 def encode_local_position_ned(seq, sysid, compid, time_boot_ms, x, y, z, vx, vy, vz) -> bytes:
@@ -301,6 +319,20 @@ def encode_set_position_target_local_ned(
         coordinate_frame,
     )
     return _frame(MSG_SET_POSITION_TARGET_LOCAL_NED, 143, payload, seq, sysid, compid)
+
+
+def encode_named_value_float(seq, sysid, compid, time_boot_ms, name: bytes, value) -> bytes:
+    """NAMED_VALUE_FLOAT frame: ``name`` bytes (at most 10, zero-padded), ``value`` float32."""
+    return _frame(MSG_NAMED_VALUE_FLOAT, 170, _NVF.pack(time_boot_ms, value, name), seq, sysid, compid)
+
+
+_ENCODERS = {
+    MSG_SYSTEM_TIME: encode_system_time,
+    MSG_ATTITUDE: encode_attitude,
+    MSG_LOCAL_POSITION_NED: encode_local_position_ned,
+    MSG_SET_POSITION_TARGET_LOCAL_NED: encode_set_position_target_local_ned,
+    MSG_NAMED_VALUE_FLOAT: encode_named_value_float,
+}
 
 
 # --------------------------------------------------------------------------- framing and decoding
@@ -399,4 +431,6 @@ def decode_hot(frame: Frame):
     elif len(p) > size:
         p = p[:size]
     w = spec.wire.unpack(p)
+    if frame.msg_id == MSG_NAMED_VALUE_FLOAT:  # char[10] -> str, as pymavlink decodes it
+        return NamedValueFloat(w[0], w[2].split(b"\0", 1)[0].decode("ascii", errors="replace"), w[1])
     return spec.tuple_type._make([w[j] for j in spec.order])

@@ -14,6 +14,7 @@ API (everything non-blocking; wait with :meth:`MavlinkEndpoint.wait` or ``select
             r.name, r.msg, r.sysid, r.compid, r.addr, r.signed
         ep.send(ep.mav.heartbeat_encode(...))  # any pymavlink message, to every destination
         ep.send_hot(MSG_LOCAL_POSITION_NED, (ms, x, y, z, vx, vy, vz))   # fast path
+        ep.send_frames([ep.pack_hot(...), ep.pack(msg)])   # several frames, one datagram
         ep.rejected                            # Counter: reason -> datagrams/frames dropped
 
 Receiving, per datagram: frames are cut (:func:`~fomuav_link.transport.mavlink_codec.split_frames`),
@@ -371,6 +372,26 @@ class MavlinkEndpoint:
     def send_hot(self, msg_id: int, values, to: Address | None = None) -> bytes:
         """Pack and send a hot message (see :data:`~fomuav_link.transport.mavlink_codec.HOT_MESSAGES`)."""
         return self.send_raw(self.pack_hot(msg_id, values), to)
+
+    def send_frames(self, frames: list[bytes], to: Address | None = None) -> None:
+        """Send several whole frames as ONE datagram (MAVLink allows back-to-back frames in a UDP
+        datagram; pymavlink, MAVSDK and QGroundControl parse them all) to ``to`` or every
+        destination; one tlog record per frame, written in one ``os.write``."""
+        if not frames:
+            return
+        sock = self._require()
+        dests = (to,) if to is not None else self._dests
+        if not dests:
+            return
+        if self.tlog is not None:
+            self.tlog.write_many(self.clock_us(), frames)
+        self.frames_out += len(frames)
+        buf = b"".join(frames)
+        for addr in dests:
+            try:
+                sock.sendto(buf, addr)
+            except OSError:
+                self.send_errors += 1
 
     def send_raw(self, buf: bytes, to: Address | None = None) -> bytes:
         """Log ``buf`` (one whole frame) to the tlog once and send it to ``to`` or every destination

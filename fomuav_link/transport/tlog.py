@@ -5,9 +5,9 @@ each an 8-byte big-endian unsigned timestamp in microseconds since the Unix epoc
 raw MAVLink packet (MAVLink 1 or 2, signed or not). There is no file header.
 
 :class:`TlogWriter` appends each record with a single ``os.write`` on an unbuffered file
-descriptor opened ``O_APPEND``: no user-space buffer exists, so a process killed with SIGKILL
-loses at most the record being written, and the file always parses up to its last complete
-record. :func:`read_tlog` returns the complete records and how many trailing bytes were left (a
+descriptor opened ``O_APPEND`` (:meth:`TlogWriter.write_many`: the records of one datagram in one
+``os.write``): no user-space buffer exists, so a process killed with SIGKILL loses at most the
+write in progress, and the file always parses up to its last complete record. :func:`read_tlog` returns the complete records and how many trailing bytes were left (a
 torn last record, or bytes that are not MAVLink).
 
 The timestamp clock is the caller's: the SITL vehicles use a fixed epoch plus simulated time in
@@ -65,6 +65,15 @@ class TlogWriter:
             raise TransportError(f"tlog {self.path} is not open")
         os.write(self._fd, _TS.pack(t_us) + packet)
         self.records += 1
+
+    def write_many(self, t_us: int, packets) -> None:
+        """Append one record per packet, all stamped ``t_us``, in a single ``os.write`` (a regular
+        file write completes or does not start, so a kill cannot tear it)."""
+        if self._fd is None:
+            raise TransportError(f"tlog {self.path} is not open")
+        stamp = _TS.pack(t_us)
+        os.write(self._fd, b"".join(stamp + p for p in packets))
+        self.records += len(packets)
 
     def close(self) -> None:
         """Close the file (idempotent)."""

@@ -23,6 +23,9 @@ def _rand_f32(rng: random.Random) -> float:
 def _values(msg_id: int, rng: random.Random) -> tuple:
     if msg_id == codec.MSG_SYSTEM_TIME:
         return (rng.randrange(0, 2**64), rng.randrange(0, 2**32))
+    if msg_id == codec.MSG_NAMED_VALUE_FLOAT:
+        name = bytes(rng.choice(b"abcdefghijklmnopqrstuvwxyz_0123456789") for _ in range(rng.randrange(1, 11)))
+        return (rng.randrange(2**32), name, _rand_f32(rng))
     if msg_id == codec.MSG_SET_POSITION_TARGET_LOCAL_NED:
         ints = (rng.randrange(2**32), rng.randrange(256), rng.randrange(256), rng.randrange(256), rng.randrange(2**16))
         # zeros at the end exercise the payload truncation
@@ -38,10 +41,12 @@ def test_encode_is_byte_identical_to_pymavlink(msg_id):
     cls = mavlink2.mavlink_map[msg_id]
     assert codec.HOT_MESSAGES[msg_id].crc_extra == cls.crc_extra
     assert codec.HOT_MESSAGES[msg_id].tuple_type._fields == tuple(cls.fieldnames)
+    spec = codec.HOT_MESSAGES[msg_id]
+    assert [cls.ordered_fieldnames[j] for j in spec.order] == cls.fieldnames  # the wire permutation
     for i in range(500):
         values = _values(msg_id, rng)
         if i == 0:
-            values = tuple(0 for _ in values)  # all-zero payload keeps one byte
+            values = tuple(b"" if isinstance(v, bytes) else 0 for v in values)  # all-zero payload keeps one byte
         seq, sysid, compid = rng.randrange(256), rng.randrange(1, 256), rng.randrange(256)
         mav.seq, mav.srcSystem, mav.srcComponent = seq, sysid, compid
         expected = bytes(cls(*values).pack(mav))
@@ -62,6 +67,9 @@ def test_named_encoders_match_generic():
     assert codec.encode_local_position_ned(*args) == codec.encode(codec.MSG_LOCAL_POSITION_NED, 5, 2, 1, args[3:])
     assert codec.encode_attitude(*args) == codec.encode(codec.MSG_ATTITUDE, 5, 2, 1, args[3:])
     assert codec.encode_system_time(5, 2, 1, 10**15, 77) == codec.encode(codec.MSG_SYSTEM_TIME, 5, 2, 1, (10**15, 77))
+    assert codec.encode_named_value_float(5, 2, 1, 77, b"m_true", 1.8) == codec.encode(
+        codec.MSG_NAMED_VALUE_FLOAT, 5, 2, 1, (77, b"m_true", 1.8)
+    )
     spt = (10, 2, 1, 1, 512, *[0.0] * 6, 1.0, 2.0, -3.0, 0.0, 0.0)
     assert codec.encode_set_position_target_local_ned(5, 2, 1, *spt) == codec.encode(codec.MSG_SET_POSITION_TARGET_LOCAL_NED, 5, 2, 1, spt)
 
