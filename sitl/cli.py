@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default=None, help="address to bind (default scenario.sitl.host)")
     parser.add_argument("--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)")
     parser.add_argument("--clock", choices=("lockstep", "realtime"), default=None, help="default scenario.clock.mode")
-    parser.add_argument("--plant", default="python", help="'python' (default) or 'fmu:PATH' (an FMU with the plant's ports)")
+    parser.add_argument("--plant", default="python", help="'python' (default), 'fmu' (the project's plant FMU) or 'fmu:PATH' (any FMU with the plant's ports)")
     parser.add_argument("--log-dir", default="sitl_logs", help="where .tlog, .npz and summaries go (default ./sitl_logs)")
     parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (default scenario.sitl.signing_key)")
     parser.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT", help="also send telemetry here unprompted (repeatable)")

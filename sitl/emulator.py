@@ -182,6 +182,9 @@ class Emulator:
                     link.status(2, "plant diverged; stopped")
             finally:
                 self.write_outputs()
+                close = getattr(self.plant, "close", None)
+                if close is not None:
+                    close()
         return EmulatorResult(status, self.k, self.late_steps, self.deadline_misses, message)
 
     def _install_signals(self, stack: ExitStack, wake_w: socket.socket) -> None:

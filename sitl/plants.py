@@ -18,16 +18,18 @@ __all__ = ["make_plant", "parse_plant_spec"]
 
 
 def parse_plant_spec(spec: str) -> tuple[str, str | None]:
-    """``python`` -> ("python", None); ``fmu:PATH`` -> ("fmu", PATH); ConfigError otherwise."""
-    if spec == "python":
-        return "python", None
+    """``python`` -> ("python", None); ``fmu:PATH`` -> ("fmu", PATH); ``fmu`` -> ("fmu", None), the
+    project's own plant FMU (built and cached by ``fmu.plant``); ConfigError otherwise."""
+    if spec in ("python", "fmu"):
+        return spec, None
     if spec.startswith("fmu:") and len(spec) > 4:
         return "fmu", spec[4:]
-    raise ConfigError(f"--plant: expected 'python' or 'fmu:PATH', got {spec!r}")
+    raise ConfigError(f"--plant: expected 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
 
 
 def make_plant(spec: str, scenario: Scenario, vehicle_ids: Sequence[int]):
-    """The plant of followers ``vehicle_ids`` of ``scenario`` (not yet reset)."""
+    """The plant of followers ``vehicle_ids`` of ``scenario`` (not yet reset). The caller closes it
+    (``close()``) if it has such a method (the FMU plant does)."""
     kind, path = parse_plant_spec(spec)
     if kind == "python":
         return FractionalPlant.from_scenario(scenario, list(vehicle_ids))
@@ -35,5 +37,5 @@ def make_plant(spec: str, scenario: Scenario, vehicle_ids: Sequence[int]):
         module = importlib.import_module("fmu.plant")
         fmu_plant = module.FMUPlant
     except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"--plant fmu:{path}: the FMU plant driver fmu.plant.FMUPlant is not available ({exc})") from None
+        raise ConfigError(f"--plant {spec}: the FMU plant driver fmu.plant.FMUPlant is not available ({exc})") from None
     return fmu_plant(path, scenario, list(vehicle_ids))

@@ -109,6 +109,7 @@ class VehicleLink:
         self.ignored: Counter[str] = Counter()
         self.statustexts = 0
         self._last_heartbeat_wall = -1e9
+        self._last_expiry_wall = -1e9
         self._reported_total = 0
         self._last_report_wall = -1e9
 
@@ -320,6 +321,8 @@ class VehicleLink:
         """Wall-clock duties: HEARTBEAT at least once a second, drop silent peers, report counters."""
         if now - self._last_heartbeat_wall >= 1.0 and self.snapshot is not None:
             self.send_heartbeat()
+        if now - self._last_expiry_wall >= 1.0:
+            self._last_expiry_wall = now
             self.ep.expire_peers(now)
         total = sum(self.ep.rejected.values())
         if total != self._reported_total and now - self._last_report_wall >= 1.0:
