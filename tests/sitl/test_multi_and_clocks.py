@@ -114,3 +114,23 @@ def test_lockstep_needs_whole_milliseconds(tmp_path, capsys):
     path.write_text(dump_scenario_toml(parse_scenario(clean_scenario_dict(dt=0.0025, duration=1.0))))
     assert fomuav_main(["sitl", "--id", "0", "--scenario", str(path), "--log-dir", str(tmp_path)]) == 2
     assert "whole number of milliseconds" in capsys.readouterr().err
+
+
+def test_silent_peer_is_dropped(tmp_path, vehicles):
+    from fomuav_link.scenario import dump_scenario_toml
+
+    d = clean_scenario_dict()
+    d["sitl"] = {**d.get("sitl", {}), "peer_timeout": 0.4}
+    path = tmp_path / "peers.toml"
+    path.write_text(dump_scenario_toml(parse_scenario(d)))
+    proc, base, logs = vehicles.start("0", "--scenario", str(path))
+    with Client(base) as c:
+        c.connect()
+        assert c.poll(0.5)  # re-sent telemetry while we are a peer
+        time.sleep(1.6)  # silent for > peer_timeout + the 1 s expiry period
+        c.poll(0.0)
+        assert c.poll(0.6) == []  # dropped: nothing more comes
+    rc, err = stop(proc)
+    assert rc == 0, err
+    s = json.loads((logs / "vehicle_0_summary.json").read_text())
+    assert s["peers_dropped"] == 1 and len(s["peers"]) == 1
