@@ -75,6 +75,10 @@ def _scenario(plant: str):
     d["network"]["links"] += [{"sender": 9, "receiver": 10}, {"sender": 10, "receiver": 11}]
     if plant == "python-sub1":
         d["clock"]["plant_substeps"] = 1
+    # 12 processes are armed one after the other: a long timeout keeps the first ones from entering
+    # the failsafe (and free-running) before the driver has armed the last one.
+    for v in (d["vehicle"], *[f.get("vehicle") or {} for f in d["followers"]]):
+        v["setpoint_timeout"] = 60.0
     return parse_scenario(d)
 
 

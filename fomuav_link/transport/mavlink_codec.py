@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 __all__ = [
@@ -207,6 +208,11 @@ class HotSpec:
     wire: struct.Struct
     order: tuple[int, ...]
     tuple_type: type
+
+    @cached_property
+    def identity(self) -> bool:
+        """Wire order is the XML order (no permutation needed)."""
+        return self.order == tuple(range(len(self.order)))
 
     def to_wire(self, values) -> tuple:
         """Values in XML order -> values in wire order."""
@@ -393,7 +399,7 @@ def split_frames(datagram: bytes) -> tuple[list[Frame], str | None]:
             end = i + HEADER_V2 + plen + 2 + (SIGNATURE_LEN if iflags & IFLAG_SIGNED else 0)
             if end > n:
                 return frames, REASON_TRUNCATED
-            raw = bytes(datagram[i:end])
+            raw = datagram if (i == 0 and end == n and type(datagram) is bytes) else bytes(datagram[i:end])
             frames.append(Frame(2, lo | (hi << 16), seq, sysid, compid, iflags, raw[HEADER_V2 : HEADER_V2 + plen], raw))
         elif magic == MAGIC_V1:
             if n - i < HEADER_V1:
@@ -431,6 +437,8 @@ def decode_hot(frame: Frame):
     elif len(p) > size:
         p = p[:size]
     w = spec.wire.unpack(p)
+    if spec.identity:
+        return spec.tuple_type._make(w)
     if frame.msg_id == MSG_NAMED_VALUE_FLOAT:  # char[10] -> str, as pymavlink decodes it
         return NamedValueFloat(w[0], w[2].split(b"\0", 1)[0].decode("ascii", errors="replace"), w[1])
     return spec.tuple_type._make([w[j] for j in spec.order])
