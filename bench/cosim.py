@@ -50,9 +50,11 @@ def _free_block(n: int) -> int:
 
 
 def _isolate(sc):
+    """Free ports; generous start-up and setpoint timeouts (a loaded machine must not trip the
+    vehicles' lockstep failsafe, which would end the run)."""
     n = len(sc.followers) + len(sc.leaders)
     return with_fields(sc, sitl={"base_port": _free_block(n)}, zenoh={"base_port": _free_block(n + 1)},
-                       run={"start_timeout": 300.0})
+                       run={"start_timeout": 300.0}, vehicle={"setpoint_timeout": 10.0})
 
 
 def _run(sc, opt=RunOptions()) -> dict:
@@ -61,6 +63,8 @@ def _run(sc, opt=RunOptions()) -> dict:
         run = run_distributed(_isolate(sc), Path(d), opt, plots=False, csv=False)
         tot = run.info.get("statistics", {}).get("totals", {})
         load = os.getloadavg()[0]
+        if run.supervision.status != "completed":
+            print(f"<!-- {sc.name}: {run.supervision.status}: {run.supervision.message} -->", file=sys.stderr, flush=True)
         return {"status": run.supervision.status, "message": run.supervision.message, "start_s": run.supervision.start_s,
                 "wall_s": time.monotonic() - t0, "load": load, **tot}
 

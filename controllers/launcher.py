@@ -149,12 +149,13 @@ class Supervisor:
     Args:
         specs: the processes, started in this order.
         bus: an open state bus (the launcher's zenoh monitor or router session) used to watch
-            liveliness and, if ``progress_uav`` is given, that UAV's steps for the progress report.
+            liveliness and, if ``progress_uavs`` are given, their steps for the progress report.
         policy: ``abort`` or ``continue`` on a lost process.
         grace_s: after a loss under ``abort``, how long to let the run continue before stopping
             (the lost controller's vehicle needs its setpoint timeout to enter failsafe).
         stall_s: abort with ``timeout`` when no progress is seen for this long (wall s).
-        on_progress: called with the newest step of ``progress_uav`` about every 0.2 s.
+        on_progress: called with the newest step any of ``progress_uavs`` reached, about every 0.2 s
+            (several, so that one lost process does not stop the progress under ``continue``).
         suspect_s: a token gone without "done" from a process that still runs after this long (s)
             is a loss (a dead child is one at once; a child exiting 0 is not).
         sched_batch: put every child under SCHED_BATCH (SPEC 7: fewer wake-up preemptions when
@@ -172,7 +173,7 @@ class Supervisor:
         stop_timeout_s: float = 10.0,
         poll_s: float = 0.02,
         env: dict | None = None,
-        progress_uav: int | None = None,
+        progress_uavs: Sequence[int] = (),
         on_progress: Callable[[int], None] | None = None,
         suspect_s: float = 2.0,
         sched_batch: bool = True,
@@ -187,7 +188,7 @@ class Supervisor:
         self.stop_timeout_s = stop_timeout_s
         self.poll_s = poll_s
         self.env = env
-        self.progress_uav = progress_uav
+        self.progress_uavs = tuple(progress_uavs)
         self.on_progress = on_progress
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         self._procs: list[subprocess.Popen] = []
@@ -224,9 +225,10 @@ class Supervisor:
 
         self.bus.watch_alive(self._on_alive)
         self.bus.watch_done(self._on_done)
-        if self.progress_uav is not None:
-            self._inbox = StateInbox([self.progress_uav])
-            self.bus.subscribe(self.progress_uav, self._inbox)
+        if self.progress_uavs:
+            self._inbox = StateInbox(self.progress_uavs)
+            for u in self.progress_uavs:
+                self.bus.subscribe(u, self._inbox)
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old_handlers[sig] = signal.signal(sig, self._on_signal)
@@ -358,8 +360,10 @@ class Supervisor:
         while True:
             new = self._drain(self.poll_s)
             new += self._check_suspects()
+            # every finishing process has exited: with status 0, or lost (already counted)
             finishing_done = all(
-                p.poll() == 0 for s, p in zip(self.specs, self._procs) if s.finishes
+                p.poll() is not None and (p.poll() == 0 or o.lost)
+                for s, p, o in zip(self.specs, self._procs, self._outcomes) if s.finishes
             )
             new += self._poll_children(run_over=finishing_done)
             for idx in new:
@@ -368,7 +372,7 @@ class Supervisor:
                     abort_at = time.monotonic() + self.grace_s
             now = time.monotonic()
             if self._inbox is not None:
-                k = self._inbox.newest(self.progress_uav)
+                k = max(self._inbox.newest(u) for u in self.progress_uavs)
                 if k != self._progress:
                     self._progress, self._progress_at = k, now
                 if self.on_progress is not None and now - last_report > 0.2:

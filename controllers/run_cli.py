@@ -177,7 +177,8 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
     on_progress = (lambda k: progress(k, steps)) if progress is not None else None
     with ZenohBus.open(z.run, mon_ep) as bus:
         sup = Supervisor(specs, bus, policy=sc.run.on_process_loss, grace_s=_grace_s(sc), stall_s=opt.stall_s,
-                         env=opt.env, progress_uav=sc.follower_ids[-1], on_progress=on_progress)
+                         env=opt.env, progress_uavs=sorted({sc.follower_ids[0], sc.follower_ids[-1]}),
+                         on_progress=on_progress)
         with sup:
             sup.start()
             try:

@@ -16,10 +16,14 @@ __all__ = ["swarm_scenario", "with_fields"]
 
 
 def with_fields(sc: Scenario, **sections: dict) -> Scenario:
-    """``sc`` with fields replaced section by section, e.g. ``zenoh={"base_port": 20000}``, re-validated."""
+    """``sc`` with fields replaced section by section, e.g. ``zenoh={"base_port": 20000}``, re-validated.
+    ``vehicle`` changes apply to the default vehicle and to every follower's resolved vehicle."""
     data = scenario_to_dict(sc)
     for section, values in sections.items():
         data.setdefault(section, {}).update(values)
+        if section == "vehicle":
+            for f in data.get("followers", []):
+                f.setdefault("vehicle", {}).update(values)
     return parse_scenario(data)
 
 

@@ -207,6 +207,11 @@ class VehicleLink:
                     if m.time_boot_ms == want or (newest and m.time_boot_ms > want):
                         if found is None or m.time_boot_ms > found.time_boot_ms:
                             found = m
+                    elif m.time_boot_ms > want:
+                        # lockstep broken: the vehicle stepped without our setpoint (its failsafe)
+                        raise TransportError(
+                            f"vehicle {self.uav} moved on to {m.time_boot_ms} ms while this controller is at step {k} "
+                            f"({want} ms): it stepped without our setpoint (failsafe after its setpoint timeout?)")
                     else:
                         self.stats.stale += 1
                 else:

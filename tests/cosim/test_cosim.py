@@ -23,16 +23,18 @@ from pymavlink import mavutil
 from controllers.run_cli import RunOptions, run_distributed
 from controllers.swarm import swarm_scenario, with_fields
 from fomuav_link._cli_sim import open_plant
-from fomuav_link.scenario import apply_overrides, load_scenario
+from fomuav_link.scenario import apply_overrides, dump_scenario_toml, load_scenario
 from fomuav_link.sim import simulate
 
 TOL = 1e-9  # m, SPEC 6
 
 
-def _isolate(sc, port_block, **run):
+def _isolate(sc, port_block, setpoint_timeout=5.0, **run):
+    """Free ports; start-up and setpoint timeouts that a loaded CI machine does not trip (a
+    vehicle that times out in lockstep steps on without its controller and ends the run)."""
     n = len(sc.followers) + len(sc.leaders)
     return with_fields(sc, sitl={"base_port": port_block(n)}, zenoh={"base_port": port_block(n + 1)},
-                       run={"start_timeout": 120.0, **run})
+                       run={"start_timeout": 120.0, **run}, vehicle={"setpoint_timeout": setpoint_timeout})
 
 
 def _agree(dist, ref) -> float:
@@ -42,8 +44,10 @@ def _agree(dist, ref) -> float:
 
 def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_block):
     out = tmp_path / "run"
+    scenario = tmp_path / "example2.toml"  # Example 2 with a setpoint timeout a loaded machine cannot trip
+    scenario.write_text(dump_scenario_toml(with_fields(load_scenario("example2"), vehicle={"setpoint_timeout": 5.0})))
     sitl_port, zenoh_port = port_block(10), port_block(13)
-    cmd = [sys.executable, "-m", "fomuav_link", "run", "--duration", "0.5", "--switching", "boundary",
+    cmd = [sys.executable, "-m", "fomuav_link", "run", str(scenario), "--duration", "0.5", "--switching", "boundary",
            "--out", str(out), "--sitl-port", str(sitl_port), "--zenoh-port", str(zenoh_port),
            "--start-timeout", "120"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
@@ -84,9 +88,11 @@ def test_delays_change_the_run_and_each_matches_its_simulation(tmp_path, port_bl
     assert np.max(np.abs(results[0.08] - results[0.085])) > 1e-7
 
 
-def _pid_of(fragment: str, marker: str, timeout: float) -> int:
+def _pid_of(fragment: str, marker: str, timeout: float, box: dict) -> int:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if "run" in box:
+            raise AssertionError(f"the run ended before the kill: {box['run'].supervision.message}")
         for d in os.listdir("/proc"):
             if not d.isdigit():
                 continue
@@ -115,15 +121,17 @@ def _tlog_parses_to_the_end(path: Path) -> int:
 
 
 def test_sigkilled_controller_is_detected_and_logs_stay_complete(tmp_path, port_block):
-    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=20.0), switching="boundary"), port_block)
+    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=20.0), switching="boundary"), port_block,
+                  setpoint_timeout=1.0)
     box = {}
     th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
     th.start()
     try:
-        pid = _pid_of("controller --id 1 ", str(tmp_path), 120)
+        pid = _pid_of("controller --id 1 ", str(tmp_path), 120, box)
         tlog = tmp_path / "vehicles" / "vehicle_1.tlog"
         deadline = time.monotonic() + 120
         while (not tlog.exists() or tlog.stat().st_size < 30_000) and time.monotonic() < deadline:
+            assert "run" not in box, f"the run ended before the kill: {box['run'].supervision.message}"
             time.sleep(0.05)
         killed_at = time.time()
         os.kill(pid, 9)
@@ -164,8 +172,6 @@ def test_ctrl_c_on_the_launcher_ends_every_child_and_closes_every_log(tmp_path, 
     sc_dir.mkdir()
     sc = _isolate(swarm_scenario(3, 1, duration=60.0), port_block)
     path = sc_dir / "swarm.toml"
-    from fomuav_link.scenario import dump_scenario_toml  # noqa: PLC0415
-
     path.write_text(dump_scenario_toml(sc))
     launcher = subprocess.Popen([sys.executable, "-m", "fomuav_link", "run", str(path), "--out", str(out), "--quiet"],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -198,3 +204,28 @@ def test_ctrl_c_on_the_launcher_ends_every_child_and_closes_every_log(tmp_path, 
         assert _tlog_parses_to_the_end(out / "vehicles" / f"vehicle_{i}.tlog") > 100
         assert (out / "vehicles" / f"vehicle_{i}.npz").exists() and (out / "signals" / f"controller_{i}.npz").exists()
     assert (out / "report.md").exists()
+
+
+def test_continue_policy_runs_on_after_a_loss_with_the_neighbour_held(tmp_path, port_block):
+    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=4.0), switching="boundary"), port_block,
+                  setpoint_timeout=1.0, on_process_loss="continue")
+    box = {}
+    th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
+    th.start()
+    try:
+        pid = _pid_of("controller --id 2 ", str(tmp_path), 120, box)
+        tlog = tmp_path / "vehicles" / "vehicle_2.tlog"
+        deadline = time.monotonic() + 120
+        while (not tlog.exists() or tlog.stat().st_size < 30_000) and time.monotonic() < deadline:
+            assert "run" not in box, f"the run ended before the kill: {box['run'].supervision.message}"
+            time.sleep(0.05)
+        os.kill(pid, 9)
+    finally:
+        th.join(180)
+    s = box["run"].supervision
+    assert s.status == "process_lost" and s.message.startswith("continued after losing controller 2")
+    stats = box["run"].info["statistics"]
+    assert stats["followers"][1]["status"] == "completed"
+    assert stats["followers"][1]["late_neighbour_samples"] > 0  # it held uav 2's last state
+    assert stats["vehicles"][1]["steps_done"] == sc.clock.steps
+    assert stats["vehicles"][2]["failsafe_steps"] > 0 and stats["vehicles"][0]["failsafe_steps"] == 0
