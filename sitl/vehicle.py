@@ -11,8 +11,9 @@ the commanded force and tells it what the plant did. Everything it refuses is co
     wrong_step        (lockstep) a setpoint stamped for another step than the current one
     bad_frame         SET_POSITION_TARGET_LOCAL_NED not in MAV_FRAME_LOCAL_NED
     unsupported_mask  acceleration (or attitude/thrust) ignored by the type mask
-    non_finite        NaN/Inf in a used field
+    non_finite        NaN/Inf in a used field (setpoints, and param1/param2 of the commands we handle)
     out_of_range      |u_c| > 1e4 N, thrust outside [0, 1], quaternion norm outside [0.5, 2]
+    internal_error    a handler raised (a bug; the message is dropped, a STATUSTEXT says so)
 
 Valid MAVLink messages it does not act on (a ground station's HEARTBEAT, PARAM requests, ...)
 are counted in ``ignored`` by type, not refused.
@@ -20,6 +21,7 @@ are counted in ``ignored`` by type, not refused.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -44,6 +46,7 @@ VEHICLE_REJECT_REASONS = (
     "unsupported_mask",
     "non_finite",
     "out_of_range",
+    "internal_error",
 )
 
 MAV_CMD_ARM_DISARM = 400
@@ -136,12 +139,16 @@ class VehicleLink:
         self.k = k
         for r in messages:
             mid = r.msg_id
-            if mid == codec.MSG_SET_POSITION_TARGET_LOCAL_NED or mid == 82:
-                self._setpoint(r, k, finished)
-            elif mid == 76 or mid == 75:  # COMMAND_LONG, COMMAND_INT
-                self._command(r)
-            else:
-                self.ignored[r.name] += 1
+            try:
+                if mid == codec.MSG_SET_POSITION_TARGET_LOCAL_NED or mid == 82:
+                    self._setpoint(r, k, finished)
+                elif mid == 76 or mid == 75:  # COMMAND_LONG, COMMAND_INT
+                    self._command(r)
+                else:
+                    self.ignored[r.name] += 1
+            except Exception as exc:  # a bug or a message shape we did not foresee: never fatal
+                self.ep.reject("internal_error")
+                self.status(SEV_WARNING, f"internal error on {r.name}: {type(exc).__name__}"[:50])
 
     def _setpoint(self, r: Received, k: int, finished: bool) -> None:
         m = r.msg
@@ -180,9 +187,12 @@ class VehicleLink:
             self.ep.reject("wrong_target")
             return
         cmd = int(m.command)
+        p1, p2 = float(m.param1), float(m.param2)
+        if not (math.isfinite(p1) and math.isfinite(p2)) and cmd in _COMMAND_NAMES:
+            self.ep.reject("non_finite")  # the parameters we read must be numbers
+            return
         name = _COMMAND_NAMES.get(cmd, f"unsupported_{cmd}")
         self.commands[name] += 1
-        p1, p2 = float(m.param1), float(m.param2)
         result = RESULT_ACCEPTED
         reply = None
         if cmd == MAV_CMD_ARM_DISARM:

@@ -81,9 +81,14 @@ def make_datagram(category: str, mav, rng: random.Random) -> bytes:
             a = [0.0, 0.0, -20.0]
             a[rng.randrange(3)] = bad
             return _spt(mav, mask=rng.choice([FORCE_SET, 0]), a=tuple(a))
-        q = [1.0, 0.0, 0.0, 0.0]
-        q[rng.randrange(4)] = bad
-        return _pack(mav, mav.set_attitude_target_encode(0, 1, 1, 7, q, 0, 0, 0, 0.5))
+        if rng.random() < 0.5:
+            q = [1.0, 0.0, 0.0, 0.0]
+            q[rng.randrange(4)] = bad
+            return _pack(mav, mav.set_attitude_target_encode(0, 1, 1, 7, q, 0, 0, 0, 0.5))
+        cmd = rng.choice([400, 511, 512, 520, 176])  # commands we handle, with a non-finite parameter
+        params = [0.0] * 7
+        params[rng.randrange(2)] = bad
+        return _pack(mav, mav.command_long_encode(1, 1, cmd, 0, *params))
     if category == "out_of_range":
         r = rng.random()
         if r < 0.4:
