@@ -120,7 +120,6 @@ class Emulator:
         self.late_steps = 0
         self.deadline_misses = 0
         self._stop = False
-        self._t0_wall_us = 0
         self.links: list[VehicleLink] = []
         for vid in config.vehicle_ids:
             veh = sc.vehicle_of(vid)
@@ -265,7 +264,6 @@ class Emulator:
                 if all(ln.armed for ln in self.links):
                     started = True
                     self._step_began = last_step_wall = t0 = now
-                    self._t0_wall_us = time.time_ns() // 1000
                     for ln in self.links:
                         ln.latest_k = self.k
             stepped = False

@@ -9,6 +9,7 @@ the commanded force and tells it what the plant did. Everything it refuses is co
     wrong_target      target_system not ours (nor 0) or target_component not 1 (nor 0)
     disarmed          a setpoint while disarmed
     wrong_step        (lockstep) a setpoint stamped for another step than the current one
+    after_end         a setpoint after the last step (``k = steps``): nothing left to control
     bad_frame         SET_POSITION_TARGET_LOCAL_NED not in MAV_FRAME_LOCAL_NED
     unsupported_mask  acceleration (or attitude/thrust) ignored by the type mask
     non_finite        NaN/Inf in a used field (setpoints, and param1/param2 of the commands we handle)
@@ -42,6 +43,7 @@ VEHICLE_REJECT_REASONS = (
     "wrong_target",
     "disarmed",
     "wrong_step",
+    "after_end",
     "bad_frame",
     "unsupported_mask",
     "non_finite",
@@ -165,8 +167,11 @@ class VehicleLink:
         if reason is not None:
             self.ep.reject(reason)
             return
+        if finished:
+            self.ep.reject("after_end")
+            return
         if self.p.lockstep:
-            if finished or m.time_boot_ms != self.time_boot_ms(k):
+            if m.time_boot_ms != self.time_boot_ms(k):
                 self.ep.reject("wrong_step")
                 return
             if self.pending is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import time
 
 import numpy as np
@@ -130,7 +131,7 @@ def test_silent_peer_is_dropped(tmp_path, vehicles):
         time.sleep(1.6)  # silent for > peer_timeout + the 1 s expiry period
         c.poll(0.0)
         assert c.poll(0.6) == []  # dropped: nothing more comes
-    rc, err = stop(proc)
-    assert rc == 0, err
+    rc, err = stop(proc, signal.SIGTERM)
+    assert rc == 0, err  # SIGTERM is a clean shutdown too
     s = json.loads((logs / "vehicle_0_summary.json").read_text())
     assert s["peers_dropped"] == 1 and len(s["peers"]) == 1
