@@ -45,12 +45,29 @@ def check_shape(shape: object, name: str = "shape") -> tuple:
 
 def check_sample(x: object, shape: tuple, name: str) -> np.ndarray:
     """``x`` as a float array of exactly ``shape``, all finite (a copy)."""
+    a = as_sample(x, shape, name)
+    if not np.isfinite(a).all():
+        raise ConfigError(f"{name} contains NaN or Inf")
+    return a
+
+
+def as_sample(x: object, shape: tuple, name: str) -> np.ndarray:
+    """``x`` as a float array of exactly ``shape`` (a copy), finiteness NOT checked.
+
+    The hot paths check their output once instead (:func:`all_finite`; a NaN/Inf sample makes
+    the output non-finite) and only then name the offending sample with :func:`check_sample`.
+    """
     try:
         a = np.array(x, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"{name} must be a numeric array of shape {shape}, got {type(x).__name__}") from None
     if a.shape != shape:
         raise ConfigError(f"{name} has shape {a.shape}, expected {shape}")
-    if not np.isfinite(a).all():
-        raise ConfigError(f"{name} contains NaN or Inf")
     return a
+
+
+def all_finite(a: np.ndarray) -> bool:
+    """True iff every entry of ``a`` is finite. Fast path: the sum of squares (one BLAS dot) is
+    finite; it is not when an entry is NaN/Inf or |entry| > ~1e154, then the exact check decides."""
+    f = a.reshape(-1)
+    return math.isfinite(f.dot(f)) or bool(np.isfinite(f).all())

@@ -38,10 +38,12 @@ near weights, ``E[l] = exp(-z_l)``, ``F[c][l] = C[c][l] * exp(-z_l*n_near)``)::
                 for l: X = 0; for c: X = X + F[c][l]*out[c];  H[l] = E[l]*H[l] + X
                 shift buf one place towards larger p; buf[.][0] = r
 
-(each ``T``/``X`` starts as ``0 +`` its first product, i.e. equals it).
-Every operation is elementwise over the sample shape; sums run along the last
-(contiguous) axis sequentially (``cumsum``), so a row computed in a batch is
-bit-identical to the same row computed alone.
+(each ``T``/``X``, and ``S``, starts as ``0 +`` its first term, i.e. equals
+it). Every operation is elementwise over the sample shape; the sum over
+``p`` and ``l`` is one sequential reduction over the terms' leading axis
+(:func:`sequential_rows`), so a row computed in a batch is bit-identical to
+the same row computed alone. ("Shift buf" is implemented by moving a window
+over a longer buffer; the values are those above.)
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = [
+    "sequential_rows",
     "ShortMemory",
     "MemorySpec",
     "resolve_memory",
@@ -107,15 +110,28 @@ def resolve_memory(memory: object, name: str = "memory") -> MemorySpec:
     )
 
 
-def _seqsum(terms: np.ndarray) -> np.ndarray:
-    """Sequential sum along the last axis (((0 + t0) + t1) + ...); zeros if empty."""
-    if terms.shape[-1] == 0:
-        return np.zeros(terms.shape[:-1])
-    return np.cumsum(terms, axis=-1)[..., -1]
+def sequential_rows(terms: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out = ((terms[0] + terms[1]) + terms[2]) + ...`` elementwise, for ``terms`` (K >= 1, P).
+
+    ``np.add.reduce`` over the leading axis of a C-contiguous (K, P) array with P >= 2 walks the
+    rows in order, adding row k to the accumulator row (the row axis is the outer loop of numpy's
+    iterator); for P == 1 numpy would sum the single column pairwise, so that case goes through
+    ``cumsum`` (always sequential). Both orders are checked against scalar loops in
+    ``tests/fractional``. Returns ``out`` (P,).
+    """
+    if terms.shape[1] >= 2:
+        return np.add.reduce(terms, axis=0, out=out)
+    out[...] = np.cumsum(terms[:, 0])[-1]
+    return out
 
 
 class History:
-    """Interface of the backends: ``lagged()``, ``commit(*records)``, state."""
+    """Interface of the backends: ``lagged()``, ``commit(*records)``, state.
+
+    The hot-path form of ``commit`` is ``record_slot()`` (a writable ``(C, P)`` view where the
+    next record goes, flattened samples) followed by ``commit_slot()``; ``commit(*records)``
+    copies the records into the slot and commits it.
+    """
 
     n_exponentials: int = 0
 
@@ -127,8 +143,18 @@ class History:
     def lagged(self) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def commit(self, *records: np.ndarray) -> None:  # pragma: no cover - interface
+    def record_slot(self) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def commit_slot(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def commit(self, *records: np.ndarray) -> None:
+        """Commit one record: ``records[c]`` (sample shape) of each channel c."""
+        slot = self.record_slot()
+        for c, r in enumerate(records):
+            slot[c] = np.reshape(r, -1)
+        self.commit_slot()
 
     def reset(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError
@@ -148,6 +174,13 @@ def _state_array(state: dict, key: str, shape: tuple) -> np.ndarray:
     if a.shape != shape:
         raise ConfigError(f"state[{key!r}] has shape {a.shape}, expected {shape}")
     return a
+
+
+def _state_n(state: dict) -> int:
+    n = state.get("n")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
+    return int(n)
 
 
 class FullHistory(History):
@@ -209,10 +242,11 @@ class FullHistory(History):
             acc += t
         return np.add.reduce(acc, axis=-1).reshape(self._shape)
 
-    def commit(self, *records: np.ndarray) -> None:
+    def record_slot(self) -> np.ndarray:
         self._ensure(self._n + 1)
-        for c, r in enumerate(records):
-            self._rec[c, :, self._n] = np.reshape(r, self._P)
+        return self._rec[:, :, self._n]
+
+    def commit_slot(self) -> None:
         self._n += 1
 
     def get_state(self) -> dict:
@@ -220,15 +254,15 @@ class FullHistory(History):
         return {"n": self._n, "records": rec.copy()}
 
     def set_state(self, state: dict) -> None:
-        n = state.get("n")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-            raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
-        n = int(n)
+        n = _state_n(state)
         rec = _state_array(state, "records", (self._C,) + self._shape + (n,))
         self.reset()
         self._ensure(n + 1)
         self._rec[..., :n] = rec.reshape(self._C, self._P, n)
         self._n = n
+
+
+_SPARE = 64  # free record slots below the near window before it is moved back up
 
 
 class SOEHistory(History):
@@ -242,26 +276,28 @@ class SOEHistory(History):
             lags >= n_near are dropped: that is the short memory).
         shape: sample shape.
 
-    Implementation: samples are flattened to (P,) and stored lag-first. The
-    near records live in a doubled ring (each record is written at ``pos``
-    and ``pos + M``, ``M = n_near - 1``) so that ``ring[pos:pos+M]`` is the
-    buffer in lag order without shifting; the modes live in the tail of one
-    work array ``[T_1 .. T_M, H_0 .. H_{L-1}]`` (M + L, P) that a single
-    sequential ``cumsum`` along axis 0 reduces (cumsum is sequential for any
-    P, so a row does not depend on the batch). Values are those of the module
-    docstring's equations.
+    Implementation: samples are flattened to (P,). Records live slot-major in a
+    buffer ``buf (R + M, C, P)`` (``M = n_near - 1``): ``buf[pos : pos + M]`` is
+    the near buffer in lag order (lag 1 first), a new record goes to
+    ``buf[pos - 1]`` and ``pos`` moves down; when no slot is left below, the
+    window is copied back to the top (every R records, R >= 64), so a record
+    is written once and nothing shifts. The modes live in the tail of one work
+    array ``[T_1 .. T_M, H_0 .. H_{L-1}]`` (M + L, P) that one sequential
+    reduction over its rows (:func:`sequential_rows`) sums, so a row does not
+    depend on the batch. Values are those of the module docstring's equations.
     """
 
     def __init__(self, near: np.ndarray, decay: np.ndarray, entry: np.ndarray, shape: tuple):
         near = np.asarray(near, dtype=float)
         self._C, self._nn = near.shape
         self._M = self._nn - 1
-        self._Wn = near[:, 1:, None].copy()  # (C, M, 1): weights of buffer positions p
+        self._Wn = np.ascontiguousarray(near[:, 1:].T)[:, :, None]  # (M, C, 1): weight of lag p+1, channel c
         self._E = np.asarray(decay, dtype=float)[:, None].copy()  # (L, 1)
         self._F = np.asarray(entry, dtype=float)[:, :, None].copy()  # (C, L, 1)
         self._shape = tuple(shape)
         self._P = int(np.prod(self._shape, dtype=np.int64))
         self.n_exponentials = int(self._E.shape[0])
+        self._R = max(_SPARE, self._M)
         self.reset()
 
     @property
@@ -276,79 +312,105 @@ class SOEHistory(History):
     def reset(self) -> None:
         M, L, P, C = self._M, self.n_exponentials, self._P, self._C
         self._n = 0
-        self._pos = 0
-        # internal layout: lag/mode index first, flattened sample last (P,)
-        self._ring = np.zeros((C, 2 * M, P))
+        self._buf = np.zeros((self._R + max(M, 1), C, P))  # M == 0: one scratch slot
+        self._pos = self._R
         self._work = np.zeros((M + L, P))
-        self._cs = np.empty_like(self._work)
-        self._tmpCM = np.empty((C, M, P))
+        self._tmpM = np.empty((M, C, P))
         self._tmpCL = np.empty((C, L, P))
-        self._tmpL = np.empty((L, P))
-
-    def _buf(self, c: int) -> np.ndarray:
-        return self._ring[c, self._pos : self._pos + self._M]
-
-    def _channel_sum(self, terms: np.ndarray, out: np.ndarray) -> None:
-        # T = ((terms[0] + terms[1]) + terms[2]) ...
-        if self._C == 1:
-            out[...] = terms[0]
-            return
-        np.add(terms[0], terms[1], out=out)
-        for c in range(2, self._C):
-            out += terms[c]
+        self._X = np.empty((L, P))
+        self._S = np.zeros(P)
+        self._S_shaped = self._S.reshape(self._shape)
 
     def lagged(self) -> np.ndarray:
-        M = self._M
-        if self._work.shape[0] == 0:
-            return np.zeros(self._shape)
+        """The lagged sum, shape ``shape`` (an internal buffer: valid until the next call)."""
+        M, C = self._M, self._C
+        work = self._work
+        if work.shape[0] == 0:
+            self._S[...] = 0.0
+            return self._S_shaped
         if M:
-            np.multiply(self._Wn, self._ring[:, self._pos : self._pos + M], out=self._tmpCM)
-            self._channel_sum(self._tmpCM, self._work[:M])
-        self._work.cumsum(axis=0, out=self._cs)
-        return self._cs[-1].copy().reshape(self._shape)
+            win = self._buf[self._pos : self._pos + M]  # (M, C, P), lag order
+            if C == 1:
+                np.multiply(self._Wn[:, 0], win[:, 0], out=work[:M])
+            else:
+                tmp = self._tmpM
+                np.multiply(self._Wn, win, out=tmp)
+                np.add(tmp[:, 0], tmp[:, 1], out=work[:M])  # T = ((W0 r0) + W1 r1) + ...
+                for c in range(2, C):
+                    work[:M] += tmp[:, c]
+        sequential_rows(work, self._S)
+        return self._S_shaped
 
-    def commit(self, *records: np.ndarray) -> None:
-        M = self._M
-        if M:
-            new = (self._pos - 1) % M
-            out = self._ring[:, new]  # (C, P): lag M -> far field (read before overwrite)
-        else:
-            out = np.stack([np.asarray(r, dtype=float).reshape(self._P) for r in records])
+    def record_slot(self) -> np.ndarray:
+        """``(C, P)`` view where the next record goes (write it, then :meth:`commit_slot`)."""
+        if self._M == 0:
+            return self._buf[0]  # the scratch slot: the record goes straight into the modes
+        if self._pos == 0:
+            self._move_up()
+        return self._buf[self._pos - 1]
+
+    def record_slots(self, count: int) -> np.ndarray:
+        """``(count, C, P)`` views of the next ``count`` record slots in commit order (n_near > 1).
+
+        The slots stay put until all ``count`` are committed (one :meth:`commit_slot` each, in
+        order); records that are known in advance can be written for all of them at once.
+        """
+        if self._M == 0:
+            raise ConfigError("record_slots needs a near field (n_near > 1)")
+        if count > self._R:  # grow the free space below the window
+            M, pos = self._M, self._pos
+            buf = np.zeros((count + M,) + self._buf.shape[1:])
+            buf[count : count + M] = self._buf[pos : pos + M]
+            self._buf, self._R, self._pos = buf, count, count
+        elif self._pos < count:
+            self._move_up()
+        pos = self._pos
+        return self._buf[pos - count : pos][::-1]
+
+    def lagged_flat(self) -> np.ndarray:
+        """The (P,) buffer that :meth:`lagged` fills (the same array for the operator's life)."""
+        return self._S
+
+    def _move_up(self) -> None:
+        M, R, pos = self._M, self._R, self._pos
+        self._buf[R : R + M] = self._buf[pos : pos + M].copy()
+        self._pos = R
+
+    def commit_slot(self) -> None:
+        M, C = self._M, self._C
         if self.n_exponentials:
-            np.multiply(self._F, out[:, None, :], out=self._tmpCL)
-            self._channel_sum(self._tmpCL, self._tmpL)
+            old = self._buf[self._pos + M - 1] if M else self._buf[0]  # (C, P): lag M leaves the near field
+            X = self._X
+            if C == 1:
+                np.multiply(self._F[0], old[0], out=X)
+            else:
+                np.multiply(self._F, old[:, None, :], out=self._tmpCL)
+                np.add(self._tmpCL[0], self._tmpCL[1], out=X)
+                for c in range(2, C):
+                    X += self._tmpCL[c]
             H = self._work[M:]
             H *= self._E
-            H += self._tmpL
+            H += X
         if M:
-            ring = self._ring
-            for c, r in enumerate(records):
-                flat = r.reshape(self._P)
-                ring[c, new] = flat
-                ring[c, new + M] = flat
-            self._pos = new
+            self._pos -= 1
         self._n += 1
 
     def get_state(self) -> dict:
         M = self._M
-        buf = np.stack([self._buf(c) for c in range(self._C)])  # (C, M, P)
-        buf = np.moveaxis(buf, 1, -1).reshape((self._C,) + self._shape + (M,))
+        win = self._buf[self._pos : self._pos + M]  # (M, C, P)
+        buf = np.moveaxis(win, 0, -1).reshape((self._C,) + self._shape + (M,))
         modes = np.moveaxis(self._work[M:], 0, -1).reshape(self._shape + (self.n_exponentials,))
         return {"n": self._n, "buf": buf.copy(), "modes": modes.copy()}
 
     def set_state(self, state: dict) -> None:
-        n = state.get("n")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-            raise ConfigError(f"state['n'] must be an integer >= 0, got {n!r}")
+        n = _state_n(state)
         M, L, P = self._M, self.n_exponentials, self._P
         buf = _state_array(state, "buf", (self._C,) + self._shape + (M,))
         H = _state_array(state, "modes", self._shape + (L,))
-        flat = np.moveaxis(buf.reshape(self._C, P, M), -1, 1)  # (C, M, P)
-        self._pos = 0
-        self._ring[:, :M] = flat
-        self._ring[:, M:] = flat
+        self._pos = self._R
+        self._buf[self._R : self._R + M] = np.moveaxis(buf.reshape(self._C, P, M), -1, 0)
         self._work[M:] = H.reshape(P, L).T
-        self._n = int(n)
+        self._n = n
 
 
 def short_history(near: np.ndarray, shape: tuple) -> SOEHistory:

@@ -79,7 +79,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from ._checks import check_dt, check_order, check_sample, check_shape
+from ._checks import all_finite, as_sample, check_dt, check_order, check_sample, check_shape
 from .kernels import exp_libm, phi_const, phi_end, phi_start, rectangle_weights, trapezoid_weights
 from .memory import FullHistory, History, ShortMemory, SOEHistory, resolve_memory, short_history
 from .soe import build_soe
@@ -205,7 +205,8 @@ class RLIntegral(_Online):
         self._hist = None
         self._half = 0.5 * self.dt
         if self.order != 1.0:
-            self._hist, self._w0 = make_rl_history("trapezoid", self.order, self.dt, self.shape, self.memory, tol, horizon)
+            self._hist, w0 = make_rl_history("trapezoid", self.order, self.dt, self.shape, self.memory, tol, horizon)
+            self._w0a, self._w0b = float(w0[0]), float(w0[1])
         self.reset()
 
     def step(self, g_start: object, g_end: object) -> np.ndarray:
@@ -213,29 +214,41 @@ class RLIntegral(_Online):
 
         Returns ``I^order g`` at ``t_{n+1}``, shape ``shape``.
         """
-        a = check_sample(g_start, self.shape, "g_start")
-        b = check_sample(g_end, self.shape, "g_end")
-        return self._step(a, b)
+        a = as_sample(g_start, self.shape, "g_start")
+        b = as_sample(g_end, self.shape, "g_end")
+        return self._step(a, b, "g_start")
 
-    def _step(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def _step(self, a: np.ndarray, b: np.ndarray, a_name: str | None) -> np.ndarray:
+        # a_name: how to name ``a`` if it is not finite (None: already checked); ``b`` is "g_end"
+        # for step() and "g" for push(). A NaN/Inf input makes ``out`` non-finite (the lag-0
+        # weights are > 0), so one check of ``out`` replaces two of the inputs.
         if self._hist is None:
-            self._sum = np.asarray(self._sum + (self._half * a + self._half * b))
-            out = self._sum.copy()
+            out = np.asarray(self._sum + (self._half * a + self._half * b))
         else:
-            w0 = self._w0
-            out = np.asarray((w0[0] * a + w0[1] * b) + self._hist.lagged())
-            self._hist.commit(a, b)
+            out = np.asarray((self._w0a * a + self._w0b * b) + self._hist.lagged())
+        if not all_finite(out):
+            if a_name is not None:
+                check_sample(a, self.shape, a_name)
+            check_sample(b, self.shape, "g_end" if a_name is not None else "g")
+        if self._hist is None:
+            self._sum = out
+            out = out.copy()
+        else:
+            slot = self._hist.record_slot()
+            slot[0] = a.reshape(-1)
+            slot[1] = b.reshape(-1)
+            self._hist.commit_slot()
         self._n += 1
         self._last = b
         return out
 
     def push(self, g: object) -> np.ndarray:
         """Add the sample at the next grid time; returns ``I^order g`` there."""
-        x = check_sample(g, self.shape, "g")
+        x = as_sample(g, self.shape, "g")
         if self._last is None:
-            self._last = x
+            self._last = check_sample(x, self.shape, "g")
             return np.zeros(self.shape)
-        return self._step(self._last, x)
+        return self._step(self._last, x, None)
 
 
 class CaputoDerivative(_Online):
@@ -262,13 +275,17 @@ class CaputoDerivative(_Online):
 
     def push(self, y: object) -> np.ndarray:
         """Add the sample at the next grid time; returns ``D^a y`` there."""
-        x = check_sample(y, self.shape, "y")
+        x = as_sample(y, self.shape, "y")
         if self._last is None:
-            self._last = x
+            self._last = check_sample(x, self.shape, "y")
             return np.zeros(self.shape)
         d = np.asarray(x - self._last)
         out = np.asarray(self._w0[0] * d + self._hist.lagged())
-        self._hist.commit(d)
+        if not all_finite(out):  # a NaN/Inf sample makes d, and out, non-finite
+            check_sample(x, self.shape, "y")
+        slot = self._hist.record_slot()
+        slot[0] = d.reshape(-1)
+        self._hist.commit_slot()
         self._last = x
         self._n += 1
         return out

@@ -42,7 +42,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import ConfigError
-from ._checks import check_dt, check_order, check_sample
+from ._checks import all_finite, as_sample, check_dt, check_order, check_sample
 from .kernels import exp_libm
 from .memory import FullHistory, History, ShortMemory, SOEHistory, resolve_memory, short_history
 from .operators import make_rl_history
@@ -155,9 +155,13 @@ class GLStepper(_Stepper):
 
     def step(self, f_n: object) -> np.ndarray:
         """Advance with ``f_n = f(t_n, y_n)``; returns ``y_{n+1}``."""
-        f = check_sample(f_n, self.shape, "f_n")
+        f = as_sample(f_n, self.shape, "f_n")
         dy = np.asarray(self._dta * f - self._hist.lagged())
-        self._hist.commit(dy)
+        if not all_finite(dy):  # a NaN/Inf f_n makes dy non-finite
+            check_sample(f, self.shape, "f_n")
+        slot = self._hist.record_slot()
+        slot[0] = dy.reshape(-1)
+        self._hist.commit_slot()
         self._y = np.asarray(self._y + dy)
         self._n += 1
         return self._y.copy()
@@ -193,7 +197,8 @@ class PIStepper(_Stepper):
         return (self._corr, self._pred)
 
     def _eval(self, k: int, y: np.ndarray) -> np.ndarray:
-        return check_sample(self.f(k * self.dt, y), self.shape, "f(t, y)")
+        v = as_sample(self.f(k * self.dt, y), self.shape, "f(t, y)")
+        return v if all_finite(v) else check_sample(v, self.shape, "f(t, y)")
 
     def step(self) -> np.ndarray:
         """Advance one step; returns ``y_{n+1}``."""

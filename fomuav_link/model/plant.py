@@ -30,7 +30,6 @@ gives bit-identical states.
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -38,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, NumericalError
-from ..fractional import MemorySpec, RLIntegral
+from ..fractional import MemorySpec, RLCascade
 from ..scenario import Scenario
 from .actuator import Actuator
 from .payload import PayloadSchedule
@@ -165,8 +164,6 @@ class FractionalPlant:
         self._shape = (params.n, 3)
         self._new_integrals()
         self._k = 0
-        self._x = params.x0.copy()
-        self._v = params.v0.copy()
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> FractionalPlant:
@@ -181,11 +178,12 @@ class FractionalPlant:
         )
 
     def _new_integrals(self) -> None:
-        kw = dict(
-            order=self.params.alpha, dt=self.h, shape=self._shape, memory=self.memory, tol=self.tol, horizon=self.horizon
-        )
-        self._iv = RLIntegral(**kw)
-        self._ix = RLIntegral(**kw)
+        # v = v0 + I^a[acc] and x = x0 + I^a[v]: the two RL integrals, fused (fractional.RLCascade
+        # computes exactly what two RLIntegral objects stepped as in the module docstring compute)
+        self._cascade = RLCascade(
+            self.params.alpha, self.h, self.params.v0, self.params.x0, memory=self.memory, tol=self.tol,
+            horizon=self.horizon,
+        )  # fmt: skip
 
     @property
     def n(self) -> int:
@@ -200,19 +198,17 @@ class FractionalPlant:
     @property
     def n_exponentials(self) -> int:
         """Exponentials per fractional integral (0 for full memory)."""
-        return int(self._iv.n_exponentials)
+        return int(self._cascade.n_exponentials)
 
     def reset(self) -> PlantOutput:
         """Back to the initial state; the output at ``k = 0``."""
-        self._new_integrals()
+        self._cascade.reset()
         self._k = 0
-        self._x = self.params.x0.copy()
-        self._v = self.params.v0.copy()
         return PlantOutput(
             k=0,
             t=0.0,
-            x=self._x.copy(),
-            v=self._v.copy(),
+            x=self.params.x0.copy(),
+            v=self.params.v0.copy(),
             m_true=self.params.payload.total_mass(0.0),
             u_applied=np.zeros(self._shape),
             saturated=np.zeros(self._shape, dtype=bool),
@@ -229,50 +225,42 @@ class FractionalPlant:
             raise ConfigError(f"u_c: must be a numeric (n, 3) array, got {type(u_c).__name__}") from None
         if u.shape != self._shape:
             raise ConfigError(f"u_c: must have shape {self._shape} (n vehicles x 3, N NEU), got {u.shape}")
-        bad = ~np.all(np.isfinite(u), axis=1)
-        if np.any(bad):
+        if not np.isfinite(u).all():
+            bad = ~np.all(np.isfinite(u), axis=1)
             ids = [self.params.vehicle_ids[r] for r in np.flatnonzero(bad)]
             raise NumericalError(f"u_c: non-finite commanded force for vehicle(s) {ids} at step {k}: {u[bad].tolist()}")
         return u
 
     def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
         """Advance from control step ``k`` to ``k + 1`` holding ``u_c`` (n, 3) N NEU."""
-        u_c = self._check_command(u_c, k)
+        u_c = self._check_command(u_c, k)  # the one validation of the step: the rest is finite
         p = self.params
         j0 = k * self.substeps
         ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
         act = p.actuator.apply_with_bias(u_c, p.actuator.bias.values(ts))
         m = p.payload.total_mass(np.array(ts))
-        acc = (act.u + p.disturbance.values(ts)) / m[..., None]
+        acc = (act.u + p.disturbance.values(ts)) / m[..., None]  # (substeps + 1, n, 3), every substep end
         acc[..., 2] -= p.g
-        x, v = self._x, self._v
-        for i in range(self.substeps):
-            v_new = p.v0 + self._iv.step(acc[i], acc[i + 1])
-            x = p.x0 + self._ix.step(v, v_new)
-            v = v_new
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order
+        if not (np.isfinite(x).all() and np.isfinite(v).all()):
             rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
             raise NumericalError(f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}")
-        self._x, self._v, self._k = x, v, k + 1
+        self._k = k + 1
         return PlantOutput(
             k=k + 1,
             t=(k + 1) * self.dt,
-            x=x.copy(),
-            v=v.copy(),
+            x=x,
+            v=v,
             m_true=m[-1].copy(),
             u_applied=act.u[-1].copy(),
             saturated=act.saturated[-1].copy(),
         )
 
     def get_state(self) -> dict:
-        """A snapshot (copies) from which :meth:`set_state` restores bit-identically."""
-        return {
-            "k": self._k,
-            "x": self._x.copy(),
-            "v": self._v.copy(),
-            "iv": copy.deepcopy(self._iv.get_state()),
-            "ix": copy.deepcopy(self._ix.get_state()),
-        }
+        """A snapshot (copies) from which :meth:`set_state` restores bit-identically: ``k``, ``x``,
+        ``v`` and the states of the two integrals ``iv``, ``ix`` (``RLIntegral.get_state()`` format)."""
+        iv, ix = self._cascade.integral_states()
+        return {"k": self._k, "x": self._cascade.z, "v": self._cascade.y, "iv": iv, "ix": ix}
 
     def set_state(self, state: dict) -> None:
         """Restore a snapshot taken by :meth:`get_state` of a plant with the same parameters."""
@@ -284,6 +272,5 @@ class FractionalPlant:
         v = np.array(v, dtype=np.float64)
         if x.shape != self._shape or v.shape != self._shape:
             raise ConfigError(f"state: x and v must have shape {self._shape}, got {x.shape}, {v.shape}")
-        self._iv.set_state(copy.deepcopy(iv))
-        self._ix.set_state(copy.deepcopy(ix))
-        self._k, self._x, self._v = int(k), x, v
+        self._cascade.set_integral_states(iv, ix, v, x)
+        self._k = int(k)

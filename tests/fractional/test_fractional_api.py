@@ -237,6 +237,7 @@ def test_public_surface_is_curated_and_documented():
         "ShortMemory",
         "MemorySpec",
         "RLIntegral",
+        "RLCascade",
         "CaputoDerivative",
         "GLStepper",
         "PIStepper",

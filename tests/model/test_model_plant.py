@@ -253,3 +253,48 @@ def test_disturbance_and_bias_enter_as_the_model_says():
     v1 = c * (ALPHA * acc(0.0) + acc(h))
     np.testing.assert_allclose(out.v[0], v1, rtol=1e-13)
     np.testing.assert_allclose(out.x[0], X0[0] + c * v1, rtol=1e-13)
+
+
+def _same(a, b) -> bool:
+    """Bit-identical, recursively (dicts of arrays, None, ints)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[key], b[key]) for key in a)
+    if a is None or b is None or isinstance(a, (int, np.integer)):
+        return a == b
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize(
+    "memory,substeps,ids",
+    [("soe", 10, [0]), ("soe", 1, None), ("soe", 3, [1, 4, 9]), ("full", 10, [2, 3]), ("full", 1, None),
+     ("short", 10, [0, 5]), ("alpha1", 3, [1, 2])],  # fmt: skip
+)
+def test_the_fast_plant_is_bit_identical_to_the_step_by_step_reference(memory, substeps, ids):
+    """Golden comparison: the fused, batched plant against plant_reference.ReferencePlant (two
+    RLIntegrals, one substep at a time): states, outputs and get_state() dicts, every step."""
+    import dataclasses
+
+    from plant_reference import ReferencePlant
+
+    from fomuav_link.fractional import ShortMemory
+
+    sc = _varied_scenario()
+    params = PlantParams.from_scenario(sc, ids)
+    mem = {"short": ShortMemory(0.004), "alpha1": "soe"}.get(memory, memory)
+    if memory == "alpha1":
+        params = dataclasses.replace(params, alpha=1.0)
+    steps = 30 if memory == "full" else 60
+    fast = FractionalPlant(params, dt=0.01, substeps=substeps, memory=mem, horizon=2.0)
+    ref = ReferencePlant(params, dt=0.01, substeps=substeps, memory=mem, horizon=2.0)
+    rng = np.random.default_rng(substeps)
+    u = rng.normal(0.0, 4.0, (steps, params.n, 3)) + np.array([0.0, 0.0, 19.0])
+    fast.reset()
+    for k in range(steps):
+        out = fast.step(u[k], k)
+        x, v, m, ua, sat = ref.step(u[k], k)
+        assert _same(out.x, x) and _same(out.v, v), f"step {k}: max |dx| = {np.max(np.abs(out.x - x)):.3e}"
+        assert _same(out.m_true, m) and _same(out.u_applied, ua) and _same(out.saturated, sat)
+    state, rstate = fast.get_state(), ref.get_state()
+    assert state["k"] == steps and all(_same(state[key], rstate[key]) for key in ("x", "v", "iv", "ix"))
+    assert np.max(np.abs(out.x - params.x0)) > 1e-4  # it moved

@@ -1,0 +1,251 @@
+"""RLCascade: the two RL integrals of a fractional double integrator, fused into one operator.
+
+The Volterra form of ``D^b y = f, D^b z = y`` (Caputo, ``y(0) = y0``, ``z(0) = z0``) is::
+
+    y = y0 + I^b[f]          z = z0 + I^b[y]
+
+(the plant's ``v = v0 + I^a[acc]``, ``x = x0 + I^a[v]``). Step ``j`` covers ``[t_j, t_{j+1}]``
+with ``f`` linear from its start value to its end value and ``y`` linear from ``y_j`` to
+``y_{j+1}``; it computes exactly -- same operations, same order, same bits -- what two
+:class:`~fomuav_link.fractional.RLIntegral` objects ``Iy``, ``Iz`` of the same order, step and
+memory compute::
+
+    y_{j+1} = y0 + Iy.step(f_start, f_end)
+    z_{j+1} = z0 + Iz.step(y_j, y_{j+1})
+
+i.e. (operators.py's update, ``Wa0 = dt**b A_0``, ``Wb0 = dt**b B_0``)::
+
+    y_{j+1} = y0 + ((Wa0*f_start + Wb0*f_end) + S_y)
+    z_{j+1} = z0 + ((Wa0*y_j + Wb0*y_{j+1}) + S_z)
+
+then both commit their records ``(f_start, f_end)`` and ``(y_j, y_{j+1})``. The two integrals
+have the same weights and SOE table, so they share ONE history of stacked samples
+``(2, *shape)``: the lagged sums ``S_y, S_z`` of both come from one call before the new samples
+are known, the records of both are committed together. :meth:`advance` takes all the ``f``
+samples of several steps at once (the plant's held command makes them known in advance), so
+the ``f``-dependent terms and records are computed for all steps in a few calls.
+
+Order 1 is the plain trapezoid running sum of RLIntegral (``S`` is the previous value).
+:meth:`integral_states` / :meth:`set_integral_states` read and write the state in the format
+of the two RLIntegral objects (``RLIntegral.get_state()``), so either implementation can
+continue the other's run bit-identically.
+
+Inputs are not checked for NaN/Inf here (the plant checks its command once per control step
+and its state after it); shapes are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ._checks import check_dt, check_order, check_sample
+from .memory import History, SOEHistory, resolve_memory
+from .operators import make_rl_history
+
+__all__ = ["RLCascade"]
+
+
+class RLCascade:
+    """``y = y0 + I^b[f]``, ``z = z0 + I^b[y]`` (module docstring), one step = one RL step each.
+
+    Args:
+        order: b in (0, 1].
+        dt: step (s), finite > 0.
+        y0, z0: initial values, same shape (fixes the sample shape).
+        memory: ``"soe"`` (default), ``"full"`` or ``ShortMemory(window_s)``.
+        tol, horizon: SOE table parameters (as RLIntegral).
+    """
+
+    def __init__(self, order: float, dt: float, y0: object, z0: object, memory: object = "soe", tol: float = 1e-10,
+                 horizon: float = 3600.0):  # fmt: skip
+        self.order = check_order(order, "order", upper_inclusive=True)
+        self.dt = check_dt(dt)
+        self.y0 = check_sample(y0, np.shape(y0), "y0")
+        self.shape = self.y0.shape
+        self.z0 = check_sample(z0, self.shape, "z0")
+        self.memory = resolve_memory(memory)
+        self._P1 = int(self.y0.size)
+        self._hist: History | None = None
+        if self.order == 1.0:
+            self._w0a = self._w0b = 0.5 * self.dt
+        else:
+            self._hist, w0 = make_rl_history("trapezoid", self.order, self.dt, (2, self._P1), self.memory, tol, horizon)
+            self._w0a, self._w0b = float(w0[0]), float(w0[1])
+        self._fast = isinstance(self._hist, SOEHistory) and self._hist.n_near > 1
+        self._y0f = self.y0.reshape(-1)
+        self._z0f = self.z0.reshape(-1)
+        self.reset()
+
+    @property
+    def n(self) -> int:
+        """Steps taken."""
+        return self._n
+
+    @property
+    def n_exponentials(self) -> int:
+        """Exponential modes of the shared history (0 for full and short memory)."""
+        return 0 if self._hist is None else self._hist.n_exponentials
+
+    @property
+    def y(self) -> np.ndarray:
+        """Current ``y`` (a copy), shape ``shape``."""
+        return self._y.reshape(self.shape).copy()
+
+    @property
+    def z(self) -> np.ndarray:
+        """Current ``z`` (a copy), shape ``shape``."""
+        return self._z.reshape(self.shape).copy()
+
+    def reset(self) -> None:
+        """Back to ``t = 0``: ``y = y0``, ``z = z0``, no history."""
+        P1 = self._P1
+        self._n = 0
+        self._y = self._y0f.copy()
+        self._z = self._z0f.copy()
+        self._f_last: np.ndarray | None = None  # the last f_end (RLIntegral's "last" of Iy)
+        self._sums = np.zeros((2, P1))  # order 1: the running sums of Iy, Iz
+        self._t1 = np.empty(P1)
+        self._t2 = np.empty(P1)
+        if self._hist is not None:
+            self._hist.reset()
+
+    def advance(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Take ``S = len(f) - 1`` steps; step i has ``f`` linear from ``f[i]`` to ``f[i+1]``.
+
+        Args:
+            f: ``(S + 1, *shape)`` float samples, S >= 1 (not checked for NaN/Inf).
+
+        Returns:
+            ``(y, z)`` after the S steps, each ``shape`` (new arrays).
+        """
+        f = np.asarray(f, dtype=float)
+        if f.ndim != len(self.shape) + 1 or f.shape[1:] != self.shape or f.shape[0] < 2:
+            raise ConfigError(f"f must have shape (S + 1, *{self.shape}) with S >= 1, got {f.shape}")
+        S = f.shape[0] - 1
+        ff = f.reshape(S + 1, self._P1)
+        T0 = self._w0a * ff[:-1]  # the lag-0 term of Iy for every step: Wa0*f_start + Wb0*f_end
+        T0 += self._w0b * ff[1:]
+        if self._hist is None:
+            self._advance_order1(T0)
+        elif self._fast:
+            self._advance_soe(ff, T0)
+        else:
+            self._advance_generic(ff, T0)
+        self._f_last = ff[-1].copy()
+        self._n += S
+        return self._y.reshape(self.shape).copy(), self._z.reshape(self.shape).copy()
+
+    def _advance_soe(self, ff: np.ndarray, T0: np.ndarray) -> None:
+        S, P1 = T0.shape
+        hist = self._hist
+        slots = hist.record_slots(S)  # (S, 2 channels, 2 * P1), in commit order
+        slots[:, 0, :P1] = ff[:-1]  # records of Iy: (f_start, f_end)
+        slots[:, 1, :P1] = ff[1:]
+        Sv = hist.lagged_flat()  # (2 * P1,): one buffer, refilled by each lagged
+        Sy, Sz = Sv[:P1], Sv[P1:]
+        y0, z0, z, t1, t2 = self._y0f, self._z0f, self._z, self._t1, self._t2
+        wa, wb = self._w0a, self._w0b
+        add, mul = np.add, np.multiply
+        y = self._y
+        for i in range(S):
+            hist.lagged()
+            slot = slots[i]
+            y_new = slot[1, P1:]
+            slot[0, P1:] = y  # the record of Iz: (y_j, y_{j+1})
+            add(T0[i], Sy, out=t1)
+            add(y0, t1, out=y_new)
+            mul(wa, y, out=t1)
+            mul(wb, y_new, out=t2)
+            add(t1, t2, out=t1)
+            add(t1, Sz, out=t1)
+            add(z0, t1, out=z)
+            hist.commit_slot()
+            y = y_new
+        self._y[...] = y
+
+    def _advance_generic(self, ff: np.ndarray, T0: np.ndarray) -> None:
+        S, P1 = T0.shape
+        hist = self._hist
+        y, z = self._y, self._z
+        for i in range(S):
+            lag = np.reshape(hist.lagged(), (2, P1))
+            y_new = self._y0f + (T0[i] + lag[0])
+            np.copyto(z, self._z0f + ((self._w0a * y + self._w0b * y_new) + lag[1]))
+            slot = hist.record_slot()
+            slot[0, :P1] = ff[i]
+            slot[0, P1:] = y
+            slot[1, :P1] = ff[i + 1]
+            slot[1, P1:] = y_new
+            hist.commit_slot()
+            np.copyto(y, y_new)
+
+    def _advance_order1(self, T0: np.ndarray) -> None:
+        sy, sz = self._sums
+        y, z = self._y, self._z
+        for i in range(T0.shape[0]):
+            sy[...] = sy + T0[i]  # RLIntegral: sum + (half*a + half*b)
+            y_new = self._y0f + sy
+            sz[...] = sz + (self._w0a * y + self._w0b * y_new)
+            np.copyto(z, self._z0f + sz)
+            np.copyto(y, y_new)
+
+    # ------------------------------------------------------------------ states
+
+    def integral_states(self) -> tuple[dict, dict]:
+        """The states of ``Iy`` and ``Iz`` in ``RLIntegral.get_state()`` format (copies)."""
+        sh, P1 = self.shape, self._P1
+        hists: list = [None, None]
+        if self._hist is not None:
+            h = self._hist.get_state()
+            hists = [{"n": h["n"]}, {"n": h["n"]}]
+            for key, value in h.items():
+                if key in ("buf", "records"):  # (C, 2, P1, m)
+                    for q in range(2):
+                        hists[q][key] = value[:, q].reshape((value.shape[0],) + sh + (value.shape[-1],)).copy()
+                elif key == "modes":  # (2, P1, L)
+                    for q in range(2):
+                        hists[q][key] = value[q].reshape(sh + (value.shape[-1],)).copy()
+        started = self._n > 0
+        last_y = self._f_last.reshape(sh).copy() if started else None
+        last_z = self._y.reshape(sh).copy() if started else None
+        return (
+            {"n": self._n, "last": last_y, "sum": self._sums[0].reshape(sh).copy(), "history": hists[0]},
+            {"n": self._n, "last": last_z, "sum": self._sums[1].reshape(sh).copy(), "history": hists[1]},
+        )
+
+    def set_integral_states(self, first: dict, second: dict, y: object, z: object) -> None:
+        """Restore from the states of ``Iy`` and ``Iz`` (``RLIntegral.get_state()`` format) and
+        the current ``y``, ``z``; a bit-identical continuation. ConfigError if they do not fit."""
+        sh, P1 = self.shape, self._P1
+        try:
+            n = [int(s["n"]) for s in (first, second)]
+            hs = [s["history"] for s in (first, second)]
+            sums = [check_sample(s["sum"], sh, "state['sum']") for s in (first, second)]
+        except (KeyError, TypeError):
+            raise ConfigError("state: need two RLIntegral.get_state() dicts (keys n, last, sum, history)") from None
+        if n[0] != n[1]:
+            raise ConfigError(f"state: the two integrals took different numbers of steps ({n[0]}, {n[1]})")
+        y = check_sample(y, sh, "y").reshape(-1)
+        z = check_sample(z, sh, "z").reshape(-1)
+        f_last = first.get("last")
+        f_last = None if f_last is None else check_sample(f_last, sh, "state['last']").reshape(-1)
+        if self._hist is not None:
+            if not all(isinstance(h, dict) for h in hs):
+                raise ConfigError("state['history'] is None but this operator has memory")
+            merged: dict = {"n": n[0]}
+            try:
+                for key in hs[0]:
+                    if key in ("buf", "records"):
+                        parts = [np.asarray(h[key], dtype=float) for h in hs]
+                        merged[key] = np.stack([p.reshape(p.shape[0], P1, p.shape[-1]) for p in parts], axis=1)
+                    elif key == "modes":
+                        parts = [np.asarray(h[key], dtype=float) for h in hs]
+                        merged[key] = np.stack([p.reshape(P1, p.shape[-1]) for p in parts], axis=0)
+            except (KeyError, ValueError, IndexError) as exc:
+                raise ConfigError(f"state['history'] does not fit this operator: {exc}") from None
+            self._hist.set_state(merged)
+        self._n = n[0]
+        self._sums = np.stack([s.reshape(-1) for s in sums])
+        self._f_last = f_last
+        self._y, self._z = y.copy(), z.copy()
