@@ -89,6 +89,19 @@ def lockstep_table(sizes, rates, duration_100: float, duration_1k: float) -> lis
     return rows
 
 
+def variants_table(duration: float) -> list[str]:
+    """Example 2 at 100 Hz, one emulator: what the controller signals to the vehicles' tlogs cost."""
+    rows = ["| Example 2, 100 Hz | real-time factor | ms / step | load |", "|---|---:|---:|---:|"]
+    sc = apply_overrides(load_scenario("example2"), duration=duration)
+    for label, opt in (("signals every step (default)", RunOptions()), ("no signals (--signals-every 0)",
+                                                                         RunOptions(signals_every=0))):
+        r = _run(sc, opt)
+        ms = 1e3 * r.get("stepping_wall_s", float("nan")) / sc.clock.steps
+        rows.append(f"| {label} | {r.get('real_time_factor', float('nan')):.2f} | {ms:.2f} | {r['load']:.1f} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def realtime_table(duration: float) -> list[str]:
     rows = ["| scenario | vehicles | vehicle deadline misses | vehicle late steps | controller deadline misses | "
             "late neighbour samples | step jitter p50 / p99 ms | zenoh latency p50 / p99 ms | load |",
@@ -140,6 +153,8 @@ def main() -> int:
     print(f"# fomuav run benchmark ({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f} at start)\n")
     if not a.skip_lockstep:
         print("\n".join(["## Lockstep", ""] + lockstep_table(sizes, rates, a.duration, a.duration_1k) + [""]))
+    if not a.skip_lockstep:
+        print("\n".join(["## Signals to the tlog", ""] + variants_table(a.duration) + [""]))
     if not a.skip_realtime:
         print("\n".join(["## Real time (100 Hz)", ""] + realtime_table(a.realtime_duration) + [""]))
     if a.profile:

@@ -64,6 +64,18 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
     assert np.max(np.abs(got["m_hat"] - ref.m_hat)) <= 1e-9
     # the float32 wire matters: the float64 simulation is measurably different
     assert np.max(np.abs(got["x"] - simulate(sc, wire="none").x)) > 1e-9
+    # the controller's signals landed in its vehicle's tlog, stamped with their step
+    ctl = np.load(out / "signals" / "controller_3.npz")
+    mlog = mavutil.mavlink_connection(str(out / "vehicles" / "vehicle_3.tlog"))
+    s_seen, m_seen = {}, {}
+    while (m := mlog.recv_match(type=["DEBUG_VECT", "NAMED_VALUE_FLOAT"])) is not None:
+        if m.get_type() == "DEBUG_VECT" and m.name == "s":
+            s_seen[m.time_usec // 10_000] = (m.x, m.y, m.z)
+        elif m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "m_hat":
+            m_seen[m.time_boot_ms // 10] = m.value
+    assert sorted(s_seen) == list(range(50)) and sorted(m_seen) == list(range(50))
+    assert np.array_equal(np.array([s_seen[k] for k in range(50)]), ctl["s"].astype(np.float32))
+    assert np.array_equal(np.array([m_seen[k] for k in range(50)]), ctl["m_hat"].astype(np.float32))
 
 
 def test_fmu_plant_run_matches_sim_with_the_fmu(tmp_path, port_block):
@@ -73,6 +85,15 @@ def test_fmu_plant_run_matches_sim_with_the_fmu(tmp_path, port_block):
     with open_plant("fmu", sc) as plant:
         ref = simulate(sc, plant=plant, wire="mavlink")
     assert _agree(run.result, ref) <= TOL
+
+
+@pytest.mark.parametrize("kind", ["acceleration", "attitude"])
+def test_interoperable_setpoint_kinds_match_the_simulation(tmp_path, port_block, kind):
+    sc = _isolate(apply_overrides(swarm_scenario(2, 1, duration=0.5), switching="boundary"), port_block)
+    sc = with_fields(sc, controller={"setpoint": kind})
+    run = run_distributed(sc, tmp_path, plots=False, csv=False)
+    assert run.supervision.status == "completed", run.supervision.message
+    assert _agree(run.result, simulate(sc, wire="mavlink")) <= TOL
 
 
 def test_delays_change_the_run_and_each_matches_its_simulation(tmp_path, port_block):
