@@ -66,7 +66,7 @@ def _run(sc, opt=RunOptions()) -> dict:
         if run.supervision.status != "completed":
             print(f"<!-- {sc.name}: {run.supervision.status}: {run.supervision.message} -->", file=sys.stderr, flush=True)
         return {"status": run.supervision.status, "message": run.supervision.message, "start_s": run.supervision.start_s,
-                "wall_s": time.monotonic() - t0, "load": load, **tot}
+                "wall_s": time.monotonic() - t0, "load": load, "children_cpu_s": run.info.get("children_cpu_s"), **tot}
 
 
 def lockstep_table(sizes, rates, duration_100: float, duration_1k: float) -> list[str]:
@@ -90,14 +90,19 @@ def lockstep_table(sizes, rates, duration_100: float, duration_1k: float) -> lis
 
 
 def variants_table(duration: float) -> list[str]:
-    """Example 2 at 100 Hz, one emulator: what the controller signals to the vehicles' tlogs cost."""
-    rows = ["| Example 2, 100 Hz | real-time factor | ms / step | load |", "|---|---:|---:|---:|"]
+    """Example 2 at 100 Hz, one emulator: what the controller signals to the vehicles' tlogs cost,
+    and CPU per step: all processes (start-up included) and the followers while stepping."""
+    rows = ["| Example 2, 100 Hz | real-time factor | ms / step | CPU ms / step, all processes (incl. start-up) | "
+            "CPU ms / step, 10 followers stepping | load |", "|---|---:|---:|---:|---:|---:|"]
     sc = apply_overrides(load_scenario("example2"), duration=duration)
     for label, opt in (("signals every step (default)", RunOptions()), ("no signals (--signals-every 0)",
                                                                          RunOptions(signals_every=0))):
         r = _run(sc, opt)
         ms = 1e3 * r.get("stepping_wall_s", float("nan")) / sc.clock.steps
-        rows.append(f"| {label} | {r.get('real_time_factor', float('nan')):.2f} | {ms:.2f} | {r['load']:.1f} |")
+        cpu_all = 1e3 * (r.get("children_cpu_s") or float("nan")) / sc.clock.steps
+        cpu_f = 1e3 * r.get("followers_cpu_stepping_s", float("nan")) / sc.clock.steps
+        rows.append(f"| {label} | {r.get('real_time_factor', float('nan')):.2f} | {ms:.2f} | {cpu_all:.2f} | "
+                    f"{cpu_f:.2f} | {r['load']:.1f} |")
         print(rows[-1], flush=True)
     return rows
 

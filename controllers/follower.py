@@ -138,6 +138,8 @@ class FollowerStats:
     latency: dict = field(default_factory=dict)
     link: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    cpu_start_s: float = 0.0  # process CPU (all threads) when armed: imports, sessions, handshakes
+    cpu_s: float = 0.0  # process CPU at the end
 
 
 class Follower:
@@ -222,6 +224,7 @@ class Follower:
             self._log(f"receivers {sorted(receivers)} alive")
             self.link.arm(self.start_timeout)
             self._log("armed, running")
+            st.cpu_start_s = time.process_time()
             st.status = "running"
             leader_sign = ctrl.leader_sign
             weights = [np.float64(ln.weight) for ln in links]
@@ -285,6 +288,7 @@ class Follower:
             raise
         finally:
             st.wall_s = time.monotonic() - wall0
+            st.cpu_s = time.process_time()
             st.callback_errors = self.bus.callback_errors.count
             if self.bus.callback_errors.first:
                 st.message += f" (first callback error: {self.bus.callback_errors.first})"

@@ -126,7 +126,8 @@ def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
         st = json.loads(str(d["stats_json"]))
         out["followers"][int(i)] = {k: st.get(k) for k in (
             "status", "steps_done", "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses",
-            "late_neighbour_samples", "callback_errors", "inbox_gaps", "batch_size", "latency")}
+            "late_neighbour_samples", "callback_errors", "inbox_gaps", "batch_size", "latency", "cpu_start_s",
+            "cpu_s")}
         w = d["step_wall"]
         intervals.append(np.diff(w[np.isfinite(w)]))
         if st.get("latency"):
@@ -141,7 +142,8 @@ def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
     fol = out["followers"].values()
     tot = {k: float(sum((f.get(k) or 0) for f in fol)) for k in (
         "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses", "late_neighbour_samples",
-        "callback_errors")}
+        "callback_errors", "cpu_start_s", "cpu_s")}
+    tot["followers_cpu_stepping_s"] = tot.pop("cpu_s") - tot.pop("cpu_start_s")
     if intervals:
         iv = np.concatenate(intervals)
         tot["step_interval_s"] = _pct(iv)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import time
 from collections.abc import Callable
@@ -174,6 +175,7 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
     info: dict = {"clock": sc.clock.mode, "plant": opt.plant, "zenoh_topology": z.topology,
                   "vehicle_processes": sc.run.vehicle_processes, "processes": len(specs)}
     mon_ep = monitor_endpoints(z.host, z.base_port, n_uav, z.topology, lease_ms=opt.lease_ms)
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     on_progress = (lambda k: progress(k, steps)) if progress is not None else None
     with ZenohBus.open(z.run, mon_ep) as bus:
         sup = Supervisor(specs, bus, policy=sc.run.on_process_loss, grace_s=_grace_s(sc), stall_s=opt.stall_s,
@@ -197,6 +199,9 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
             sres.start_s = start_s
         info["callback_errors_monitor"] = bus.callback_errors.count
     info["wall_s"] = time.monotonic() - wall0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU of every process of the run (start-up included), from the kernel's accounting of our children
+    info["children_cpu_s"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     info["run_wall_s"] = sres.elapsed_s
     info["start_s"] = sres.start_s
     (out / "processes.json").write_text(json.dumps(sres.to_dict(), indent=2) + "\n")
