@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ._checks import check_dt, check_order, check_sample
-from .memory import History, SOEHistory, resolve_memory
+from .memory import History, SOEHistory, resolve_memory, sequential_rows
 from .operators import make_rl_history
 
 __all__ = ["RLCascade"]
@@ -137,32 +137,61 @@ class RLCascade:
         return self._y.reshape(self.shape).copy(), self._z.reshape(self.shape).copy()
 
     def _advance_soe(self, ff: np.ndarray, T0: np.ndarray) -> None:
+        """memory.py's SOE equations on the stacked history, inlined, with two savings that change
+        no value: the records of ``Iy`` (the ``f`` samples) are written for all steps at once,
+        and the lagged sum of ``Iz`` is formed only at the last step (``z`` is not needed in
+        between, and a column's ``S`` does not depend on the other columns)."""
         S, P1 = T0.shape
-        hist = self._hist
-        slots = hist.record_slots(S)  # (S, 2 channels, 2 * P1), in commit order
+        h = self._hist  # an SOEHistory with n_near > 1; its arrays are used directly (same package)
+        M, L = h._M, h.n_exponentials
+        slots = h.record_slots(S)  # (S, C, 2 * P1) in commit order; nothing moves until committed
         slots[:, 0, :P1] = ff[:-1]  # records of Iy: (f_start, f_end)
         slots[:, 1, :P1] = ff[1:]
-        Sv = hist.lagged_flat()  # (2 * P1,): one buffer, refilled by each lagged
-        Sy, Sz = Sv[:P1], Sv[P1:]
-        y0, z0, z, t1, t2 = self._y0f, self._z0f, self._z, self._t1, self._t2
-        wa, wb = self._w0a, self._w0b
+        buf, pos0 = h._buf, h._pos
+        work, Wn, tmpM, Sv = h._work, h._Wn, h._tmpM, h._S
+        H, F, E, X, tmpCL = work[M:], h._F, h._E, h._X, h._tmpCL
+        y0, t1 = self._y0f, self._t1
         add, mul = np.add, np.multiply
+        # views of the y columns (Iy's half), all that the intermediate steps need
+        buf_y, tmp_y, tmp0_y, tmp1_y = buf[:, :, :P1], tmpM[:, :, :P1], tmpM[:, 0, :P1], tmpM[:, 1, :P1]
+        workM_y, work_y, Sy = work[:M, :P1], work[:, :P1], Sv[:P1]
+        red = np.add.reduce if P1 >= 2 else None  # sequential_rows, inlined (P >= 2: rows in order)
         y = self._y
         for i in range(S):
-            hist.lagged()
+            pos = pos0 - i  # the near window is buf[pos : pos + M], lag 1 first
             slot = slots[i]
-            y_new = slot[1, P1:]
+            y_new = slot[1, P1:]  # y_{j+1} is computed straight into its record slot
             slot[0, P1:] = y  # the record of Iz: (y_j, y_{j+1})
-            add(T0[i], Sy, out=t1)
-            add(y0, t1, out=y_new)
-            mul(wa, y, out=t1)
-            mul(wb, y_new, out=t2)
-            add(t1, t2, out=t1)
-            add(t1, Sz, out=t1)
-            add(z0, t1, out=z)
-            hist.commit_slot()
+            if i < S - 1:  # lagged: S_y only
+                mul(Wn, buf_y[pos : pos + M], out=tmp_y)
+                add(tmp0_y, tmp1_y, out=workM_y)
+                red(work_y, axis=0, out=Sy) if red else sequential_rows(work_y, Sy)
+                add(T0[i], Sy, out=t1)
+                add(y0, t1, out=y_new)
+            else:  # the last step: S_y and S_z, y and z
+                mul(Wn, buf[pos : pos + M], out=tmpM)
+                add(tmpM[:, 0], tmpM[:, 1], out=work[:M])
+                red(work, axis=0, out=Sv) if red else sequential_rows(work, Sv)
+                add(T0[i], Sy, out=t1)
+                add(y0, t1, out=y_new)
+                self._z_update(y, y_new, Sv[P1:])
+            if L:  # commit: the record at lag M enters the modes, H = E*H + (Fa*oa + Fb*ob)
+                mul(F, buf[pos + M - 1][:, None, :], out=tmpCL)
+                add(tmpCL[0], tmpCL[1], out=X)
+                H *= E
+                H += X
             y = y_new
+        h._pos = pos0 - S
+        h._n += S
         self._y[...] = y
+
+    def _z_update(self, y: np.ndarray, y_new: np.ndarray, Sz: np.ndarray) -> None:
+        t1, t2 = self._t1, self._t2
+        np.multiply(self._w0a, y, out=t1)
+        np.multiply(self._w0b, y_new, out=t2)
+        np.add(t1, t2, out=t1)
+        np.add(t1, Sz, out=t1)
+        np.add(self._z0f, t1, out=self._z)  # z0 + ((Wa0*y_j + Wb0*y_{j+1}) + S_z)
 
     def _advance_generic(self, ff: np.ndarray, T0: np.ndarray) -> None:
         S, P1 = T0.shape

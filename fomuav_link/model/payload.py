@@ -17,6 +17,7 @@ The total mass of the vehicle is ``m(t) = m_u + p(t)`` (see :meth:`PayloadSchedu
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 
 import numpy as np
@@ -63,6 +64,10 @@ class PayloadSchedule:
                 self._active[b, i] = True
                 last = bp.t + bp.ramp
         self._has_ramp = [bool(np.any(self._active[b] & ~self._step[b])) for b in range(nb)]
+        # without ramps the payload is a function of which breakpoint times t_b <= t: of the
+        # number of distinct step times <= t (total_mass_grid caches one row per such count)
+        self._step_times = None if any(self._has_ramp) else sorted(set(self._end[self._active].tolist()))
+        self._rows: dict[int, np.ndarray] = {}
         self._m_u = np.broadcast_to(np.asarray(m_u, dtype=np.float64), (n,)).copy()
         if np.any(self._m_u < 0):
             raise ConfigError(f"m_u: airframe masses must be >= 0 kg, got {self._m_u}")
@@ -90,6 +95,21 @@ class PayloadSchedule:
     def total_mass(self, t: float | np.ndarray) -> np.ndarray:
         """``m(t) = m_u + payload(t)``, kg, shaped like :meth:`mass`."""
         return self._m_u + self.mass(t)
+
+    def total_mass_grid(self, ts: Sequence[float]) -> np.ndarray:
+        """:meth:`total_mass` at the ascending times ``ts`` (s): ``(len(ts), n)`` kg, bit-identical
+        to ``total_mass(np.array(ts))`` (possibly a read-only view). Without ramps and with no
+        breakpoint in ``(ts[0], ts[-1]]`` every row is the (cached) row of ``ts[0]``."""
+        times = self._step_times
+        if times is None or not ts:
+            return self.total_mass(np.array(ts, dtype=np.float64))
+        first = bisect.bisect_right(times, ts[0])
+        if bisect.bisect_right(times, ts[-1]) != first:
+            return self.total_mass(np.array(ts, dtype=np.float64))
+        row = self._rows.get(first)
+        if row is None:
+            row = self._rows[first] = self.total_mass(float(ts[0]))
+        return np.broadcast_to(row, (len(ts), self._n))
 
     @property
     def m_u(self) -> np.ndarray:

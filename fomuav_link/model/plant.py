@@ -238,7 +238,7 @@ class FractionalPlant:
         j0 = k * self.substeps
         ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
         act = p.actuator.apply_with_bias(u_c, p.actuator.bias.values(ts))
-        m = p.payload.total_mass(np.array(ts))
+        m = p.payload.total_mass_grid(ts)
         acc = (act.u + p.disturbance.values(ts)) / m[..., None]  # (substeps + 1, n, 3), every substep end
         acc[..., 2] -= p.g
         v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order

@@ -62,6 +62,9 @@ class SinusoidSignal:
                     self._active[s, i, axis] = True
         # distinct terms in first-seen order (deterministic)
         self._terms = tuple(sorted(keys, key=keys.__getitem__))
+        self._calls = tuple((_FNS[fn], omega, phase) for omega, phase, fn in self._terms)
+        # slots where every vehicle and axis has a term: where(active, acc + x, acc) is acc + x
+        self._full = tuple(bool(self._active[s].all()) for s in range(n_slots))
         self._n = n
 
     @property
@@ -90,8 +93,12 @@ class SinusoidSignal:
             return np.zeros((0, self._n, 3))
         if not self._terms:
             return np.zeros((len(ts), self._n, 3))
-        terms = np.array([[_FNS[fn](omega * t + phase) for omega, phase, fn in self._terms] for t in ts])
+        terms = np.array([[fn(omega * t + phase) for fn, omega, phase in self._calls] for t in ts])
         acc = np.zeros((len(ts), self._n, 3))
         for s in range(self._amp.shape[0]):
-            acc = np.where(self._active[s], acc + self._amp[s] * terms[:, self._key[s]], acc)
+            term = self._amp[s] * np.take(terms, self._key[s], axis=1)
+            if self._full[s]:
+                acc += term  # acc = acc + amp * term everywhere
+            else:
+                acc = np.where(self._active[s], acc + term, acc)
         return acc

@@ -115,3 +115,25 @@ def test_public_surface_is_what_we_mean():
     )
     for name in model.__all__:
         assert getattr(model, name).__doc__, name
+
+
+def test_values_with_every_axis_filled_agree_with_value_bit_for_bit():
+    full = AxisSignal(*([SinusoidTerm(amp=-0.2, omega=1.3, phase=0.4), SinusoidTerm(amp=0.1, omega=0.0, fn="cos")],) * 3)
+    sig = SinusoidSignal([full, full, full])
+    ts = [0.0, 1e-3, 2.5, 17.0, 1e4]
+    many = sig.values(ts)
+    assert all(np.array_equal(sig.value(t), many[r]) for r, t in enumerate(ts))
+    assert np.all(many != 0.0)
+
+
+@pytest.mark.parametrize("ramp", [0.0, 0.5])
+def test_payload_grid_equals_the_elementwise_mass_bit_for_bit(ramp):
+    sched = PayloadSchedule(
+        [[PayloadBreakpoint(0.0, 0.3), PayloadBreakpoint(10.0, 0.8, ramp)], [PayloadBreakpoint(4.0, 0.25)]], m_u=[1.5, 1.7]
+    )
+    h = 1e-3
+    for j0 in (0, 3990, 3995, 4000, 9995, 10_000, 10_300, 10_496, 20_000):  # grids across, at and between steps
+        ts = [(j0 + i) * h for i in range(11)]
+        grid = sched.total_mass_grid(ts)
+        assert grid.shape == (11, 2) and grid.tobytes() == sched.total_mass(np.array(ts)).tobytes(), j0
+    assert not sched.total_mass_grid([20.0, 20.001]).flags.writeable or ramp > 0  # a cached row is shared, read-only
