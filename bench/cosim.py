@@ -1,6 +1,7 @@
 """Benchmark of the distributed co-simulation (``fomuav run``): real-time factors and real-time mode.
 
     python bench/cosim.py [--quick] [--sizes 4,12,24,32] [--rates 100,1000] [--profile]
+    python bench/cosim.py --agreement sign|boundary [--agreement-duration 60]
 
 Lockstep: Example 2 scaled to N UAVs (N - 2 followers, 2 leaders, controllers/swarm.py), at
 100 Hz control (1 ms plant, 10 substeps, as Example 2) and 1 kHz control (1 ms plant), with the
@@ -141,6 +142,31 @@ def profile_follower(duration: float) -> list[str]:
         return rows
 
 
+def agreement_table(switching: str, duration: float) -> list[str]:
+    """Example 2 distributed (lockstep, Python plant) against the simulator, float32 wire and float64."""
+    import numpy as np  # noqa: PLC0415
+
+    from fomuav_link.sim import simulate  # noqa: PLC0415
+
+    sc = apply_overrides(load_scenario("example2"), duration=duration, switching=switching)
+    with tempfile.TemporaryDirectory(prefix="bench-agree-") as d:
+        run = run_distributed(_isolate(sc), Path(d), plots=False, csv=False)
+        if run.result is None or run.supervision.status != "completed":
+            return [f"run failed: {run.supervision.message}"]
+        rtf = run.info["statistics"]["totals"].get("real_time_factor", float("nan"))
+        rows = [f"Example 2, {duration:g} s, {switching} switching, stepping at {rtf:.2f}x real time "
+                f"(load {os.getloadavg()[0]:.1f}):", "",
+                "| compared with | max abs(x_run - x_sim) m | at 10 s | at the end | max abs(m_hat) diff kg | max abs(u_c) diff N |",
+                "|---|---:|---:|---:|---:|---:|"]
+        for wire in ("mavlink", "none"):
+            ref = simulate(sc, wire=wire)
+            dx = np.abs(run.result.x - ref.x).max(axis=(1, 2))
+            k10 = min(len(dx) - 1, int(round(10.0 / sc.clock.dt)))
+            rows.append(f"| sim --wire {wire} | {dx.max():.3g} | {dx[k10]:.3g} | {dx[-1]:.3g} | "
+                        f"{np.abs(run.result.m_hat - ref.m_hat).max():.3g} | {np.abs(run.result.u_c - ref.u_c).max():.3g} |")
+        return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="4 and 12 UAVs at 100 Hz only")
@@ -152,10 +178,16 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--skip-realtime", action="store_true")
+    ap.add_argument("--agreement", choices=("sign", "boundary"), default=None,
+                    help="only compare a full Example 2 run with the simulator (--agreement-duration s)")
+    ap.add_argument("--agreement-duration", type=float, default=60.0)
     a = ap.parse_args()
     sizes = [4, 12] if a.quick else [int(s) for s in a.sizes.split(",")]
     rates = [100] if a.quick else [int(r) for r in a.rates.split(",")]
     print(f"# fomuav run benchmark ({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f} at start)\n")
+    if a.agreement:
+        print("\n".join(["## Agreement with the simulator", ""] + agreement_table(a.agreement, a.agreement_duration)))
+        return 0
     if not a.skip_lockstep:
         print("\n".join(["## Lockstep", ""] + lockstep_table(sizes, rates, a.duration, a.duration_1k) + [""]))
     if not a.skip_lockstep:
