@@ -247,3 +247,24 @@ def test_keys():
         state_key("a/b", 0)
     assert HEADER.size == 24 and STATE_DTYPE.itemsize == 64
     assert ZenohEndpoints().multicast is False
+
+
+def test_a_zenoh_config_file_wins_over_the_plan(tmp_path):
+    from fomuav_link.errors import ConfigError
+    from fomuav_link.transport.zenoh_bus import zenoh_config
+
+    f = tmp_path / "z.json5"
+    f.write_text('{ mode: "client", connect: { endpoints: ["tcp/10.1.2.3:7447"] }, '
+                 'transport: { link: { tx: { lease: 9000 } } } }')
+    ep = mesh_endpoints("127.0.0.1", 30000, 2, 4, [1])
+    cfg = zenoh_config(ep, f)
+    assert cfg.get_json("mode") == '"client"'
+    assert cfg.get_json("connect/endpoints") == '["tcp/10.1.2.3:7447"]'
+    assert cfg.get_json("transport/link/tx/lease") == "9000"
+    # what the file leaves alone comes from the plan
+    assert cfg.get_json("scouting/multicast/enabled") == "false"
+    plain = zenoh_config(ep)
+    assert plain.get_json("listen/endpoints") == '["tcp/127.0.0.1:30002"]'
+    assert plain.get_json("connect/endpoints") == '["tcp/127.0.0.1:30001","tcp/127.0.0.1:30004"]'
+    with pytest.raises(ConfigError, match="--zenoh-config"):
+        zenoh_config(ep, tmp_path / "missing.json5")
