@@ -54,7 +54,7 @@ def _isolate(sc):
     """Free ports; generous start-up and setpoint timeouts (a loaded machine must not trip the
     vehicles' lockstep failsafe, which would end the run)."""
     n = len(sc.followers) + len(sc.leaders)
-    return with_fields(sc, sitl={"base_port": _free_block(n)}, zenoh={"base_port": _free_block(n + 1)},
+    return with_fields(sc, sitl={"base_port": _free_block(n), "lockstep_timeout": 10.0}, zenoh={"base_port": _free_block(n + 1)},
                        run={"start_timeout": 300.0}, vehicle={"setpoint_timeout": 10.0})
 
 

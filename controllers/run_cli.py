@@ -153,6 +153,8 @@ def resolve_plant(spec: str) -> str:
 
 def _grace_s(sc: Scenario) -> float:
     """After a loss, long enough for the lost controller's vehicle to enter failsafe and log it."""
+    if sc.clock.mode == "lockstep":
+        return sc.sitl.lockstep_timeout + 0.5
     return max(sc.vehicle_of(i).setpoint_timeout for i in sc.follower_ids) + 0.5
 
 

@@ -9,7 +9,7 @@ each vehicle has its own MAVLink endpoint (:class:`sitl.vehicle.VehicleLink`). A
 - ``lockstep``: at step ``k`` each vehicle has sent its telemetry stamped ``round(k dt 1000)`` ms
   and re-sends it every ``resend_interval`` s of wall time while waiting. The plant steps
   ``k -> k+1`` once every armed, non-failsafe vehicle holds a setpoint stamped for ``k``. A vehicle
-  whose setpoint has not come ``setpoint_timeout`` s (wall) after the step began enters the
+  whose setpoint has not come ``sitl.lockstep_timeout`` s (wall) after the step began enters the
   failsafe (hover thrust ``m_u g e3``) and stops holding the barrier; when no vehicle holds it the
   process steps at the wall-clock rate. Time does not advance before every vehicle of the
   process has been armed once (disarmed vehicles have not taken off; a vehicle disarmed later is
@@ -144,7 +144,12 @@ class Emulator:
                 clock_us=self._clock_us,
             )
             self.links.append(VehicleLink(params, ep))
-        self.timeouts = np.array([sc.vehicle_of(vid).setpoint_timeout for vid in config.vehicle_ids])
+        # lockstep: simulated time stands still while a vehicle waits, so the failsafe needs a
+        # wall-clock timeout, longer than setpoint_timeout (a loaded machine stalls processes)
+        self.timeouts = np.array([
+            sc.sitl.lockstep_timeout if self.lockstep else sc.vehicle_of(vid).setpoint_timeout
+            for vid in config.vehicle_ids
+        ])
         self.recorder = Recorder(len(self.links), config.steps, self.dt)
 
     # ----------------------------------------------------------------- clocks

@@ -33,7 +33,8 @@ def _isolate(sc, port_block, setpoint_timeout=5.0, **run):
     """Free ports; start-up and setpoint timeouts that a loaded CI machine does not trip (a
     vehicle that times out in lockstep steps on without its controller and ends the run)."""
     n = len(sc.followers) + len(sc.leaders)
-    return with_fields(sc, sitl={"base_port": port_block(n)}, zenoh={"base_port": port_block(n + 1)},
+    return with_fields(sc, sitl={"base_port": port_block(n), "lockstep_timeout": setpoint_timeout},
+                       zenoh={"base_port": port_block(n + 1)},
                        run={"start_timeout": 120.0, **run}, vehicle={"setpoint_timeout": setpoint_timeout})
 
 

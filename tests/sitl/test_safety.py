@@ -12,6 +12,7 @@ import numpy as np
 from mavclient import Client, stop
 from pymavlink.dialects.v20 import common as mavlink2
 
+from fomuav_link.scenario import dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.tlog import read_tlog
 from sitl.telemetry import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
@@ -58,8 +59,12 @@ def test_signing_refuses_unsigned_and_forged_accepts_signed(vehicles):
     assert s["steps_done"] == 10 and s["setpoints_accepted"] == 10 and s["commands"]["arm_disarm"] == 1
 
 
-def test_failsafe_within_timeout_and_resume(vehicles):
-    proc, base, logs = vehicles.start("0", "--steps", "400")  # example2: setpoint_timeout 0.5 s, dt 10 ms
+def test_failsafe_within_timeout_and_resume(vehicles, tmp_path):
+    d = scenario_to_dict(load_scenario("example2"))
+    d["sitl"]["lockstep_timeout"] = 0.5  # wall-clock failsafe of lockstep (default 5 s); dt 10 ms
+    scenario = tmp_path / "fast_failsafe.toml"
+    scenario.write_text(dump_scenario_toml(parse_scenario(d)))
+    proc, base, logs = vehicles.start("0", "--steps", "400", "--scenario", str(scenario))
     with Client(base) as c:
         c.connect()
         c.arm(1)
