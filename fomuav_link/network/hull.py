@@ -24,7 +24,6 @@ over points, edges and facets.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import ConfigError
 
@@ -116,9 +115,19 @@ def _polygon_distance(p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
     return np.where(inside, 0.0, d)
 
 
+class _TooFlat(Exception):
+    """Qhull refused the vertices as not full-dimensional."""
+
+
 def _polytope_distance(p: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Distances (n,) from points p (n, 3) to a full-dimensional hull of v (m, 3)."""
-    hull = ConvexHull(v)
+    # scipy.spatial costs ~0.1 s to import: only 3-D hulls need it (every process imports this)
+    from scipy.spatial import ConvexHull, QhullError  # noqa: PLC0415
+
+    try:
+        hull = ConvexHull(v)
+    except QhullError as exc:
+        raise _TooFlat from exc
     eq = hull.equations  # (f, 4), unit outward normals
     signed = p @ eq[:, :3].T + eq[:, 3]  # (n, f)
     inside = signed.max(axis=1) <= 0.0
@@ -150,7 +159,7 @@ def hull_distance(points, vertices, rtol: float = 1e-12) -> np.ndarray:
     while True:
         try:
             return _distance_in_dim(p, v, pc, vc, dim, vt)
-        except QhullError:  # flatter than Qhull accepts: within its precision of a plane
+        except _TooFlat:  # flatter than Qhull accepts: within its precision of a plane
             dim -= 1
 
 
