@@ -1,10 +1,15 @@
 """Benchmark of the plant FMU: cost of a control step through fmpy against the Python plant, and
-how closely the FMU plant follows the Python plant in the closed loop.
+how closely the FMU plant follows the Python plant (open and closed loop).
 
-    python bench/fmu.py                 # step costs (n = 1 and n = 10, substeps 10 and 1)
-    python bench/fmu.py --agreement     # + closed-loop agreement, Example 2 (12 s and 60 s)
+    python bench/fmu.py                 # step costs (n = 1, 10; substeps 1, 10; soe, full)
+    python bench/fmu.py --python-only   # the Python plant's column only (no FMU build)
+    python bench/fmu.py --agreement     # + open loop 60 s and closed loop 20 s / 60 s, sign and
+                                        #   boundary switching, Example 2 (minutes)
 
-Prints markdown tables (recorded in bench/results/fmu.md).
+Costs are CPU time of the calling process (``time.process_time``), the best of ``--repeat`` runs
+of ``--steps`` control steps after a reset (the machine is shared: wall time would count the
+other processes' turns); full memory's cost grows with the history, so its rows state the
+number of internal steps timed. Prints markdown tables (recorded in bench/results/fmu.md).
 """
 
 from __future__ import annotations
@@ -27,46 +32,71 @@ from fmu.build import cached_fmu  # noqa: E402
 from fmu.plant import FMUPlant  # noqa: E402
 
 
-def _time_steps(plant, n: int, steps: int) -> float:
-    """Mean wall time of plant.step, µs, over ``steps`` control steps after a reset."""
-    plant.reset()
+def _time_steps(plant, n: int, steps: int, repeat: int) -> float:
+    """Best CPU time of plant.step, µs per control step, over ``steps`` steps after a reset."""
     rng = np.random.default_rng(0)
     u = rng.uniform(-2.0, 2.0, size=(steps, n, 3))
     u[..., 2] += 2.0 * 9.81 / 0.75
-    t0 = time.perf_counter()
-    for k in range(steps):
-        plant.step(u[k], k)
-    return (time.perf_counter() - t0) / steps * 1e6
+    best = float("inf")
+    for _ in range(repeat):
+        plant.reset()
+        t0 = time.process_time()
+        for k in range(steps):
+            plant.step(u[k], k)
+        best = min(best, (time.process_time() - t0) / steps * 1e6)
+    return best
 
 
-def step_costs(path, steps: int) -> list[str]:
-    rows = ["| n | substeps | memory | Python plant µs/step | FMU plant µs/step | FMU / Python |", "|---|---|---|---|---|---|"]
-    for substeps in (10, 1):
-        for memory in ("soe", "full"):
-            if memory == "full" and substeps == 10:
-                continue  # O(n^2): 1e4+ internal steps of full memory are not a fair per-step number
-            sc = load_scenario("example2")
-            sc = apply_overrides(sc, memory=memory, duration=steps * sc.clock.dt)
-            sc = apply_overrides_clock(sc, substeps)
-            for n in (1, 10):
-                ids = list(range(n))
-                py = _time_steps(FractionalPlant.from_scenario(sc, ids), n, steps)
-                with FMUPlant(path, sc, ids) as fp:
-                    fm = _time_steps(fp, n, steps)
-                rows.append(f"| {n} | {substeps} | {memory} | {py:.0f} | {fm:.0f} | {fm / py:.2f} |")
-    return rows
-
-
-def apply_overrides_clock(sc, substeps: int):
+def _scenario(memory: str, substeps: int, steps: int):
     from fomuav_link.scenario import parse_scenario, scenario_to_dict
 
-    data = scenario_to_dict(sc)
+    sc = load_scenario("example2")
+    data = scenario_to_dict(apply_overrides(sc, memory=memory, duration=steps * sc.clock.dt))
     data["clock"]["plant_substeps"] = substeps
     return parse_scenario(data)
 
 
-def agreement(path, durations=(12.0, 60.0)) -> list[str]:
-    rows = ["| switching | duration s | max \\|x_py - x_fmu\\| m | t where > 1e-9 m | py wall s | FMU wall s |", "|---|---|---|---|---|---|"]
+def step_costs(path, steps: int, repeat: int) -> list[str]:
+    """The cost table: Python plant (and the FMU plant unless ``path`` is None)."""
+    rows = ["| n | substeps | memory | internal steps timed | Python plant µs/step | FMU plant µs/step |",
+            "|---|---|---|---|---|---|"]  # fmt: skip
+    for memory in ("soe", "full"):
+        for substeps in (1, 10):
+            for n in (1, 10):
+                sc = _scenario(memory, substeps, steps)
+                ids = list(range(n))
+                py = _time_steps(FractionalPlant.from_scenario(sc, ids), n, steps, repeat)
+                fm = "-"
+                if path is not None:
+                    with FMUPlant(path, sc, ids) as fp:
+                        fm = f"{_time_steps(fp, n, steps, repeat):.0f}"
+                rows.append(f"| {n} | {substeps} | {memory} | {steps * substeps} | {py:.0f} | {fm} |")
+    return rows
+
+
+def open_loop(path, duration: float = 60.0) -> str:
+    """Example 2 vehicles, recorded PD inputs fed to both plants: max |x_py - x_fmu| over the run."""
+    sc = apply_overrides(load_scenario("example2"), duration=duration)
+    ids = list(range(len(sc.follower_ids)))
+    py = FractionalPlant.from_scenario(sc, ids)
+    worst_x = worst_v = 0.0
+    with FMUPlant(path, sc, ids) as fp:
+        a, _ = py.reset(), fp.reset()
+        hold = a.x.copy()
+        for k in range(sc.clock.steps):
+            u = -2.0 * (a.x - hold) - 3.0 * a.v
+            u[:, 2] = (u[:, 2] + 2.0 * 9.81) / 0.75
+            a, b = py.step(u, k), fp.step(u, k)
+            worst_x = max(worst_x, float(np.max(np.abs(a.x - b.x))))
+            worst_v = max(worst_v, float(np.max(np.abs(a.v - b.v))))
+    return (f"open loop {duration:.0f} s, {len(ids)} vehicles, soe, dt 10 ms x 10 substeps: "
+            f"max |x_py - x_fmu| = {worst_x:.3g} m, max |v_py - v_fmu| = {worst_v:.3g}")  # fmt: skip
+
+
+def agreement(path, durations=(20.0, 60.0)) -> list[str]:
+    """Closed loop, Example 2: simulate() with the FMU plant against the Python plant."""
+    rows = ["| switching | duration s | max \\|x_py - x_fmu\\| m | bit-identical | t where > 1e-9 m | py wall s | FMU wall s |",
+            "|---|---|---|---|---|---|---|"]  # fmt: skip
     for switching in ("boundary", "sign"):
         for duration in durations:
             sc = apply_overrides(load_scenario("example2"), duration=duration, switching=switching)
@@ -79,7 +109,8 @@ def agreement(path, durations=(12.0, 60.0)) -> list[str]:
             d = np.max(np.abs(ref.x - got.x), axis=(1, 2))
             over = np.flatnonzero(d > 1e-9)
             t_over = f"{over[0] * sc.clock.dt:.2f}" if len(over) else "never"
-            rows.append(f"| {switching} | {duration:.0f} | {d.max():.2e} | {t_over} | {t1 - t0:.1f} | {t2 - t1:.1f} |")
+            same = "yes" if np.array_equal(ref.x, got.x) and np.array_equal(ref.v, got.v) else "no"
+            rows.append(f"| {switching} | {duration:.0f} | {d.max():.2e} | {same} | {t_over} | {t1 - t0:.1f} | {t2 - t1:.1f} |")
     return rows
 
 
@@ -103,13 +134,17 @@ def amplification(duration=12.0, eps=1e-15) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--agreement", action="store_true", help="also run the closed-loop comparisons (minutes)")
+    ap.add_argument("--agreement", action="store_true", help="also run the open/closed-loop comparisons (minutes)")
+    ap.add_argument("--python-only", action="store_true", help="only the Python plant's costs (no FMU)")
     ap.add_argument("--steps", type=int, default=300, help="control steps per cost measurement")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per cost measurement (the best is kept)")
     args = ap.parse_args()
-    path = cached_fmu("fractional")
+    path = None if args.python_only else cached_fmu("fractional")
     print(f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()}")
-    print("\n".join(step_costs(path, args.steps)))
-    if args.agreement:
+    print("\n".join(step_costs(path, args.steps, args.repeat)))
+    if args.agreement and path is not None:
+        print()
+        print(open_loop(path))
         print()
         print("\n".join(agreement(path)))
         print()

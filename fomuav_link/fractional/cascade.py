@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ._checks import check_dt, check_order, check_sample
-from .memory import History, SOEHistory, resolve_memory, sequential_rows
+from .memory import FullHistory, History, SOEHistory, resolve_memory, sequential_rows
 from .operators import make_rl_history
 
 __all__ = ["RLCascade"]
@@ -194,13 +194,18 @@ class RLCascade:
         np.add(self._z0f, t1, out=self._z)  # z0 + ((Wa0*y_j + Wb0*y_{j+1}) + S_z)
 
     def _advance_generic(self, ff: np.ndarray, T0: np.ndarray) -> None:
+        """Any backend through lagged()/record_slot()/commit_slot() (full memory; short memory of
+        one step); full memory forms Iz's lagged sum only at the last step."""
         S, P1 = T0.shape
         hist = self._hist
         y, z = self._y, self._z
+        partial = isinstance(hist, FullHistory)  # Iz's sum only at the last step (O(n) each)
         for i in range(S):
-            lag = np.reshape(hist.lagged(), (2, P1))
+            last = i == S - 1
+            lag = np.reshape(hist.lagged(P1) if partial and not last else hist.lagged(), (2, P1))
             y_new = self._y0f + (T0[i] + lag[0])
-            np.copyto(z, self._z0f + ((self._w0a * y + self._w0b * y_new) + lag[1]))
+            if last:
+                np.copyto(z, self._z0f + ((self._w0a * y + self._w0b * y_new) + lag[1]))
             slot = hist.record_slot()
             slot[0, :P1] = ff[i]
             slot[0, P1:] = y

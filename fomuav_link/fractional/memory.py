@@ -229,18 +229,23 @@ class FullHistory(History):
             self._rec = rec
             self._tmp = np.zeros((2, self._P, new))
 
-    def lagged(self) -> np.ndarray:
+    def lagged(self, rows: int | None = None) -> np.ndarray:
+        """The lagged sum, shape ``shape``; with ``rows`` only the first ``rows`` flattened
+        entries are computed, the rest are zeros (each entry is its own sum)."""
         n = self._n
         if n == 0:
             return np.zeros(self._shape)
         self._ensure(n + 1)
+        r = self._P if rows is None else rows
         top = self._Wrev.shape[1] - 1
-        acc, t = self._tmp[0, :, :n], self._tmp[1, :, :n]
-        np.multiply(self._rec[0, :, :n], self._Wrev[0, top - n : top], out=acc)  # record j has lag n - j
+        acc, t = self._tmp[0, :r, :n], self._tmp[1, :r, :n]
+        np.multiply(self._rec[0, :r, :n], self._Wrev[0, top - n : top], out=acc)  # record j has lag n - j
         for c in range(1, self._C):
-            np.multiply(self._rec[c, :, :n], self._Wrev[c, top - n : top], out=t)
+            np.multiply(self._rec[c, :r, :n], self._Wrev[c, top - n : top], out=t)
             acc += t
-        return np.add.reduce(acc, axis=-1).reshape(self._shape)
+        out = np.zeros(self._P)
+        out[:r] = np.add.reduce(acc, axis=-1)
+        return out.reshape(self._shape)
 
     def record_slot(self) -> np.ndarray:
         self._ensure(self._n + 1)
