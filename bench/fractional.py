@@ -19,6 +19,13 @@ Part 2 -- D^0.9 y = -y over [0, 600] s at h = 0.01 (60000 steps, one state):
     our PIStepper (soe and full) against pycaputo's PECE (full memory,
     corrector_iterations = 1, fixed step): wall time and max error against
     the Mittag-Leffler solution.
+
+Part 3 -- the per-step calls of the controllers and leaders (``--hot`` runs
+    only this part): RLIntegral.step of the adaptive laws (m_hat (10,), the
+    NN weights (10, 3, 9)), RLIntegral.push of the surface's I^(1-a) e
+    (10, 3) and (3,), CaputoDerivative.push of a leader (3,), GLStepper.step;
+    dt = 0.01, horizon 60 s, soe unless stated. CPU time of this process
+    (time.process_time), best of 7 runs of 2000 calls.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymittagleffler import mittag_leffler
 
-from fomuav_link.fractional import PIStepper
+from fomuav_link.fractional import CaputoDerivative, GLStepper, PIStepper, RLIntegral
 
 A = 0.9
 
@@ -135,10 +142,47 @@ def ours_run(h: float, T: float, memory: str):
     return wall, float(np.max(np.abs(ys - exact(np.arange(1, n + 1) * h)))), n, s.n_exponentials
 
 
+HOT_CALLS = [
+    ("RLIntegral(0.9).step, (10,) [m_hat law]", lambda: RLIntegral(A, 0.01, (10,), horizon=60.0), lambda o, x: o.step(x, x)),
+    ("RLIntegral(0.9).step, (10, 3) [a (n, 3) law]", lambda: RLIntegral(A, 0.01, (10, 3), horizon=60.0), lambda o, x: o.step(x, x)),
+    ("RLIntegral(0.9).step, (10, 3, 9) [NN weights]", lambda: RLIntegral(A, 0.01, (10, 3, 9), horizon=60.0),
+     lambda o, x: o.step(x, x)),  # fmt: skip
+    ("RLIntegral(0.1).push, (10, 3) [surface, simulator]", lambda: RLIntegral(1 - A, 0.01, (10, 3), horizon=60.0),
+     lambda o, x: o.push(x)),  # fmt: skip
+    ("RLIntegral(0.1).push, (3,) [surface, one follower]", lambda: RLIntegral(1 - A, 0.01, (3,), horizon=60.0),
+     lambda o, x: o.push(x)),  # fmt: skip
+    ("CaputoDerivative(0.9).push, (3,) [leader]", lambda: CaputoDerivative(A, 0.01, (3,), horizon=60.0), lambda o, x: o.push(x)),
+    ("GLStepper(0.9).step, (10, 3)", lambda: GLStepper(A, 0.01, np.zeros((10, 3)), horizon=60.0), lambda o, x: o.step(x)),
+    ("RLIntegral(0.9, full).step, (10, 3), steps 1-2000", lambda: RLIntegral(A, 0.01, (10, 3), memory="full"),
+     lambda o, x: o.step(x, x)),  # fmt: skip
+]
+
+
+def hot_paths(calls: int = 2000, repeat: int = 7) -> list[str]:
+    """Part 3: µs per call (CPU time, best of ``repeat`` fresh runs of ``calls`` calls)."""
+    rows = ["| call | µs per call |", "|---|---:|"]
+    for name, make, call in HOT_CALLS:
+        best = float("inf")
+        for _ in range(repeat):
+            op = make()
+            xs = np.random.default_rng(0).standard_normal((calls,) + op.shape)
+            t0 = time.process_time()
+            for i in range(calls):
+                call(op, xs[i])
+            best = min(best, (time.process_time() - t0) / calls * 1e6)
+        rows.append(f"| {name} | {best:.1f} |")
+    return rows
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
+    p.add_argument("--hot", action="store_true", help="only part 3 (the controllers' per-step calls)")
     args = p.parse_args()
+    if args.hot:
+        print("## Part 3: per-step calls of the controllers and leaders (CPU µs per call)\n")
+        print("\n".join(hot_paths()))
+        return 0
     t_all = time.perf_counter()
     h = 1e-3
     checkpoints = [1000, 10_000, 100_000] if args.quick else [1000, 10_000, 100_000, 1_000_000]
@@ -172,6 +216,8 @@ def main() -> int:
         print(f"| fomuav PIStepper ({mem}{extra}) | {n} | {wall:.2f} | {err:.2e} |")
     wall, err, n = pycaputo_run(h2, T)
     print(f"| pycaputo 0.10 fode.caputo.PECE (full) | {n} | {wall:.2f} | {err:.2e} |")
+    print("\n## Part 3: per-step calls of the controllers and leaders (CPU µs per call)\n")
+    print("\n".join(hot_paths()))
     print(f"\ntotal bench time {time.perf_counter() - t_all:.0f} s")
     return 0
 

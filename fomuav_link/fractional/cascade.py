@@ -149,7 +149,7 @@ class RLCascade:
         slots[:, 1, :P1] = ff[1:]
         buf, pos0 = h._buf, h._pos
         work, Wn, tmpM, Sv = h._work, h._Wn, h._tmpM, h._S
-        H, F, E, X, tmpCL = work[M:], h._F, h._E, h._X, h._tmpCL
+        H, F, Ef, X, tmpCL = work[M:], h._F, h._Ef, h._X, h._tmpCL
         y0, t1 = self._y0f, self._t1
         add, mul = np.add, np.multiply
         # views of the y columns (Iy's half), all that the intermediate steps need
@@ -178,7 +178,7 @@ class RLCascade:
             if L:  # commit: the record at lag M enters the modes, H = E*H + (Fa*oa + Fb*ob)
                 mul(F, buf[pos + M - 1][:, None, :], out=tmpCL)
                 add(tmpCL[0], tmpCL[1], out=X)
-                H *= E
+                H *= Ef  # E*H, E repeated over the columns
                 H += X
             y = y_new
         h._pos = pos0 - S

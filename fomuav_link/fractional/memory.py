@@ -298,11 +298,13 @@ class SOEHistory(History):
         self._M = self._nn - 1
         self._Wn = np.ascontiguousarray(near[:, 1:].T)[:, :, None]  # (M, C, 1): weight of lag p+1, channel c
         self._E = np.asarray(decay, dtype=float)[:, None].copy()  # (L, 1)
+        # E repeated over the samples, (L, P): E*H as one contiguous product (the same products)
         self._F = np.asarray(entry, dtype=float)[:, :, None].copy()  # (C, L, 1)
         self._shape = tuple(shape)
         self._P = int(np.prod(self._shape, dtype=np.int64))
         self.n_exponentials = int(self._E.shape[0])
         self._R = max(_SPARE, self._M)
+        self._Ef = np.ascontiguousarray(np.broadcast_to(self._E, (self.n_exponentials, self._P)))
         self.reset()
 
     @property
@@ -394,7 +396,7 @@ class SOEHistory(History):
                 for c in range(2, C):
                     X += self._tmpCL[c]
             H = self._work[M:]
-            H *= self._E
+            H *= self._Ef
             H += X
         if M:
             self._pos -= 1
