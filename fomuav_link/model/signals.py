@@ -93,7 +93,8 @@ class SinusoidSignal:
             return np.zeros((0, self._n, 3))
         if not self._terms:
             return np.zeros((len(ts), self._n, 3))
-        terms = np.array([[fn(omega * t + phase) for fn, omega, phase in self._calls] for t in ts])
+        calls = self._calls
+        terms = np.array([fn(omega * t + phase) for t in ts for fn, omega, phase in calls]).reshape(len(ts), len(calls))
         acc = np.zeros((len(ts), self._n, 3))
         for s in range(self._amp.shape[0]):
             term = self._amp[s] * np.take(terms, self._key[s], axis=1)
