@@ -65,9 +65,9 @@ class PayloadSchedule:
                 last = bp.t + bp.ramp
         self._has_ramp = [bool(np.any(self._active[b] & ~self._step[b])) for b in range(nb)]
         # without ramps the payload is a function of which breakpoint times t_b <= t: of the
-        # number of distinct step times <= t (total_mass_grid caches one row per such count)
+        # number of distinct step times <= t (total_mass_grid caches one block per such count)
         self._step_times = None if any(self._has_ramp) else sorted(set(self._end[self._active].tolist()))
-        self._rows: dict[int, np.ndarray] = {}
+        self._rows: dict[tuple[int, int], np.ndarray] = {}
         self._m_u = np.broadcast_to(np.asarray(m_u, dtype=np.float64), (n,)).copy()
         if np.any(self._m_u < 0):
             raise ConfigError(f"m_u: airframe masses must be >= 0 kg, got {self._m_u}")
@@ -106,10 +106,11 @@ class PayloadSchedule:
         first = bisect.bisect_right(times, ts[0])
         if bisect.bisect_right(times, ts[-1]) != first:
             return self.total_mass(np.array(ts, dtype=np.float64))
-        row = self._rows.get(first)
-        if row is None:
-            row = self._rows[first] = self.total_mass(float(ts[0]))
-        return np.broadcast_to(row, (len(ts), self._n))
+        key = (first, len(ts))
+        block = self._rows.get(key)
+        if block is None:
+            block = self._rows[key] = np.broadcast_to(self.total_mass(float(ts[0])), (len(ts), self._n))
+        return block
 
     @property
     def m_u(self) -> np.ndarray:

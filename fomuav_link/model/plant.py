@@ -26,10 +26,17 @@ the state). ``m(t)`` at a payload step time is the new mass (``t >= t_step``). `
 
 Every operation is elementwise over vehicles, so a vehicle simulated alone or in a batch of ``n``
 gives bit-identical states.
+
+Implementation (values unchanged, see ``tests/model/plant_reference.py``, the step-by-step
+reference it is checked against bit for bit): ``u_c`` is validated once per control step; ``f``,
+``d``, ``m`` and ``acc`` are evaluated for all ``substeps + 1`` times of the control step at once;
+the two integrals run fused in one :class:`fomuav_link.fractional.RLCascade` (one stacked history,
+``Ix``'s lagged sum formed only at the last substep, where ``x`` is output).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -118,6 +125,13 @@ class PlantOutput:
     saturated: np.ndarray
 
 
+def _all_finite(x: np.ndarray, v: np.ndarray) -> bool:
+    """True iff x and v are finite: one dot product each (non-finite for NaN/Inf or |entry| >
+    ~1e154; then the exact check decides)."""
+    fx, fv = x.reshape(-1), v.reshape(-1)
+    return math.isfinite(fx.dot(fx) + fv.dot(fv)) or bool(np.isfinite(fx).all() and np.isfinite(fv).all())
+
+
 def hover_force(params: PlantParams, t: float | None = None) -> np.ndarray:
     """The failsafe's hover force ``m_u g e3`` (n, 3) N NEU for each vehicle's configured airframe
     mass (what its autopilot knows; the payload is unknown to it). ``t`` is accepted for call-site
@@ -162,6 +176,7 @@ class FractionalPlant:
         self.tol = tol
         self.horizon = horizon
         self._shape = (params.n, 3)
+        self._signals = SinusoidSignal.stack(params.actuator.bias, params.disturbance)  # f and d in one call
         self._new_integrals()
         self._k = 0
 
@@ -237,12 +252,14 @@ class FractionalPlant:
         p = self.params
         j0 = k * self.substeps
         ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
-        act = p.actuator.apply_with_bias(u_c, p.actuator.bias.values(ts))
+        fd = self._signals.values(ts)  # (substeps + 1, 2n, 3): f(t) rows, then d(t) rows
+        n = p.n
+        act = p.actuator.apply_with_bias(u_c, fd[:, :n])
         m = p.payload.total_mass_grid(ts)
-        acc = (act.u + p.disturbance.values(ts)) / m[..., None]  # (substeps + 1, n, 3), every substep end
+        acc = (act.u + fd[:, n:]) / m[..., None]  # (substeps + 1, n, 3), every substep end
         acc[..., 2] -= p.g
         v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order
-        if not (np.isfinite(x).all() and np.isfinite(v).all()):
+        if not _all_finite(x, v):
             rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
             raise NumericalError(f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}")
         self._k = k + 1

@@ -66,6 +66,14 @@ class SinusoidSignal:
         # slots where every vehicle and axis has a term: where(active, acc + x, acc) is acc + x
         self._full = tuple(bool(self._active[s].all()) for s in range(n_slots))
         self._n = n
+        self._signals = signals
+
+    @classmethod
+    def stack(cls, *parts: SinusoidSignal) -> SinusoidSignal:
+        """One signal over the vehicles of ``parts`` in order (``n = sum of their n``): rows
+        ``[n_0 : n_0 + n_1]`` of its values are ``parts[1]``'s, bit for bit (each vehicle's sum
+        is its own; one call evaluates the terms they share once)."""
+        return cls([sig for part in parts for sig in part._signals])
 
     @property
     def n(self) -> int:
