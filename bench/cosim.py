@@ -96,8 +96,9 @@ def variants_table(duration: float) -> list[str]:
     rows = ["| Example 2, 100 Hz | real-time factor | ms / step | CPU ms / step, all processes (incl. start-up) | "
             "CPU ms / step, 10 followers stepping | load |", "|---|---:|---:|---:|---:|---:|"]
     sc = apply_overrides(load_scenario("example2"), duration=duration)
-    for label, opt in (("signals every step (default)", RunOptions()), ("no signals (--signals-every 0)",
-                                                                         RunOptions(signals_every=0))):
+    for label, opt in (("signals every step (--signals-every 1)", RunOptions(signals_every=1)),
+                       ("signals every 10th step (default)", RunOptions()),
+                       ("no signals (--signals-every 0)", RunOptions(signals_every=0))):
         r = _run(sc, opt)
         ms = 1e3 * r.get("stepping_wall_s", float("nan")) / sc.clock.steps
         cpu_all = 1e3 * (r.get("children_cpu_s") or float("nan")) / sc.clock.steps
@@ -126,19 +127,31 @@ def realtime_table(duration: float) -> list[str]:
     return rows
 
 
-def profile_follower(duration: float) -> list[str]:
+def _profile_rows(path: str, title: str, steps: int, top: int = 15) -> list[str]:
+    st = pstats.Stats(path)
+    rows = [f"{title} ({steps} steps, {st.total_tt:.2f} s in the process's main thread):", "",
+            "| function | tottime s | per step us | cumtime s |", "|---|---:|---:|---:|"]
+    items = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    for (file, line, fn), (_cc, _nc, tt, ct, _callers) in items:
+        rows.append(f"| {Path(file).name}:{line} {fn} | {tt:.3f} | {1e6 * tt / steps:.0f} | {ct:.3f} |")
+    return rows + [""]
+
+
+def profile_follower(duration: float, signals_every: int | None = None) -> list[str]:
+    """cProfile of follower 4 and of the emulator process (FOMUAV_SITL_PROFILE) in situ."""
     sc = apply_overrides(load_scenario("example2"), duration=duration)
     with tempfile.TemporaryDirectory(prefix="bench-prof-") as d:
         pattern = str(Path(d) / "follower_{id}.prof")
-        opt = RunOptions(extra_controller_args=("--profile", pattern))
-        run_distributed(_isolate(sc), Path(d) / "run", opt, plots=False, csv=False)
-        st = pstats.Stats(pattern.format(id=4))
-        total = st.total_tt
-        rows = [f"cProfile of follower 4 (Example 2, {sc.clock.steps} steps, {total:.2f} s in the process's main thread):",
-                "", "| function | tottime s | per step us | cumtime s |", "|---|---:|---:|---:|"]
-        items = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:15]
-        for (file, line, fn), (_cc, _nc, tt, ct, _callers) in items:
-            rows.append(f"| {Path(file).name}:{line} {fn} | {tt:.3f} | {1e6 * tt / sc.clock.steps:.0f} | {ct:.3f} |")
+        emu = str(Path(d) / "emulator_{pid}.prof")
+        extra = {} if signals_every is None else {"signals_every": signals_every}
+        opt = RunOptions(extra_controller_args=("--profile", pattern), env={**os.environ, "FOMUAV_SITL_PROFILE": emu},
+                         **extra)
+        run = run_distributed(_isolate(sc), Path(d) / "run", opt, plots=False, csv=False)
+        rtf = run.info.get("statistics", {}).get("totals", {}).get("real_time_factor", float("nan"))
+        rows = [f"Stepping at {rtf:.2f}x real time under both profilers (load {os.getloadavg()[0]:.1f}).", ""]
+        rows += _profile_rows(pattern.format(id=4), "cProfile of follower 4 (Example 2)", sc.clock.steps)
+        for p in sorted(Path(d).glob("emulator_*.prof")):
+            rows += _profile_rows(str(p), "cProfile of the emulator process (10 vehicles)", sc.clock.steps)
         return rows
 
 
@@ -175,7 +188,7 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=2.0, help="simulated s at 100 Hz (default 2)")
     ap.add_argument("--duration-1k", type=float, default=0.5, help="simulated s at 1 kHz (default 0.5)")
     ap.add_argument("--realtime-duration", type=float, default=5.0)
-    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--profile", action="store_true", help="cProfile of a follower and of the emulator")
     ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--skip-realtime", action="store_true")
     ap.add_argument("--agreement", choices=("sign", "boundary"), default=None,

@@ -11,6 +11,7 @@ Per control step ``k`` (``t_k = k dt``), lockstep clock::
     e, ev     network.containment_errors with the controller's leader sign
     u_c       make_controller(scenario, n=1).step(k, e, ev, x, v)
     send      the setpoint of step k (scenario.controller.setpoint kind) + the step's signals
+              (every SIGNALS_EVERY-th step, in the same datagram)
 
 At ``k = steps`` it reads the last telemetry, publishes it and computes ``e, ev`` (no control),
 as the in-process simulator records them. This is, operation for operation, what
@@ -44,7 +45,7 @@ from fomuav_link.scenario import Scenario
 from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
 
 from .process import StopRequested, outgoing_delays, receivers_of
-from .vehicle_link import VehicleLink
+from .vehicle_link import SIGNALS_EVERY, VehicleLink
 
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
@@ -154,12 +155,13 @@ class Follower:
         hold_lost: ``continue`` policy: a lost neighbour's last sample stands for later steps.
         start_timeout: s to reach the vehicle and see every receiver alive.
         step_timeout: s of wall time a lockstep wait may take before it is an error.
-        signals_every: send the controller signals to the vehicle every this many steps (0: never).
+        signals_every: send the controller signals to the vehicle every this many steps (0: never;
+            default :data:`SIGNALS_EVERY`).
     """
 
     def __init__(self, scenario: Scenario, uav: int, bus, link: VehicleLink, out_dir: Path, *,
                  hold_lost: bool = False, start_timeout: float = 30.0, step_timeout: float = 30.0,
-                 signals_every: int = 1, rt_wait: float = 0.5):
+                 signals_every: int = SIGNALS_EVERY, rt_wait: float = 0.5):
         self.sc = scenario
         self.uav = int(uav)
         self.bus = bus

@@ -21,15 +21,16 @@ from .process import (
     open_uav_bus,
     set_batch_scheduling,
 )
-from .vehicle_link import VehicleLink
+from .vehicle_link import SIGNALS_EVERY, VehicleLink
 
 __all__ = ["add_arguments", "main"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_process_arguments(parser, "follower")
-    parser.add_argument("--signals-every", type=int, default=1,
-                        help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never")
+    parser.add_argument("--signals-every", type=int, default=SIGNALS_EVERY,
+                        help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never "
+                             f"(default {SIGNALS_EVERY}; every step is in controller_<i>.npz)")
     parser.add_argument("--profile", default=None, help="write a cProfile of the run to this file; {id} is replaced by the id (benchmarks)")
     parser.add_argument("--step-timeout", type=float, default=30.0,
                         help="wall s a lockstep wait may take before the process gives up (default 30)")

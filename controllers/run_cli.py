@@ -34,6 +34,7 @@ from fomuav_link.errors import ConfigError, ProcessLost
 from fomuav_link.scenario import Scenario, apply_overrides, dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
 
 from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
+from .vehicle_link import SIGNALS_EVERY
 
 __all__ = ["add_arguments", "main", "RunOptions", "DistributedRun", "build_plan", "run_distributed", "resolve_run_scenario"]
 
@@ -59,8 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--setpoint", choices=("force", "acceleration", "attitude"), help="setpoint kind on MAVLink")
     parser.add_argument("--on-process-loss", choices=("abort", "continue"), help="default scenario.run.on_process_loss")
     parser.add_argument("--start-timeout", type=float, help="s for every process to be alive (default scenario.run.start_timeout)")
-    parser.add_argument("--signals-every", type=int, default=1,
-                        help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never (default 1)")
+    parser.add_argument("--signals-every", type=int, default=SIGNALS_EVERY,
+                        help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never "
+                             f"(default {SIGNALS_EVERY}; every step is in signals/controller_<i>.npz)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -90,7 +92,7 @@ class RunOptions:
 
     plant: str = "python"
     zenoh_config: str | None = None
-    signals_every: int = 1
+    signals_every: int = SIGNALS_EVERY
     lease_ms: int = 3000
     stall_s: float = 60.0
     wrap: Callable[[str], tuple[str, ...]] | None = None

@@ -11,13 +11,12 @@ busy-waiting) until that message is in and returns position and velocity in NEU,
 holding the float32 wire values exactly. :meth:`VehicleLink.send_setpoint` sends the step's
 setpoint, stamped with the same ``time_boot_ms``, and in the same UDP datagram the step's
 controller signals (DEBUG_VECT ``s``, ``e``, ``ev``, ``nn``, ``u_c`` and NAMED_VALUE_FLOAT
-``m_hat``), so they land in the vehicle's .tlog at no extra wake-up. Those two messages are
-encoded here by hand (struct + CRC), byte-identical to pymavlink (tested).
+``m_hat``; every :data:`SIGNALS_EVERY`-th step by default), so they land in the vehicle's .tlog
+at no extra wake-up. Both are hot messages of the fast codec (byte-identical to pymavlink, tested).
 """
 
 from __future__ import annotations
 
-import struct
 import time
 from dataclasses import dataclass
 
@@ -29,6 +28,7 @@ from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 
 __all__ = [
+    "SIGNALS_EVERY",
     "CONTROLLER_SYSID",
     "CONTROLLER_COMPID",
     "TYPE_MASK_FORCE",
@@ -41,6 +41,13 @@ __all__ = [
     "LinkStats",
 ]
 
+#: Default decimation of the controller signals sent to the vehicle's .tlog (DEBUG_VECT s, e, ev,
+#: nn, u_c and NAMED_VALUE_FLOAT m_hat, in the setpoint's datagram): every 10th step. Every step
+#: of every signal is in ``controller_<i>.npz``; the tlog copy is for MAVLink tools, and at every
+#: step its 6 extra frames a vehicle were the emulator's largest per-step cost (parse, CRC, log
+#: 60 frames a step for 10 vehicles). ``--signals-every 1`` restores every step.
+SIGNALS_EVERY = 10
+
 CONTROLLER_SYSID = 255
 CONTROLLER_COMPID = 190
 # POSITION_TARGET_TYPEMASK: ignore position (1|2|4), velocity (8|16|32), yaw (1024), yaw rate (2048)
@@ -51,32 +58,14 @@ MAV_FRAME_LOCAL_NED = 1
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_RESULT_ACCEPTED = 0
 
-_MSG_DEBUG_VECT, _CRC_DEBUG_VECT = 250, 49
-_MSG_NAMED_VALUE_FLOAT, _CRC_NAMED_VALUE_FLOAT = 251, 170
-_DEBUG_VECT = struct.Struct("<Q3f10s")
-_NAMED_VALUE_FLOAT = struct.Struct("<If10s")
-_HDR = struct.Struct("<BBBBBBBHB")
-_CRC = struct.Struct("<H")
-
-
-def _frame2(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
-    """An unsigned MAVLink 2 frame (payload zero-truncated as pymavlink does)."""
-    n = len(payload)
-    while n > 1 and payload[n - 1] == 0:
-        n -= 1
-    body = _HDR.pack(0xFD, n, 0, 0, seq & 0xFF, sysid, compid, msg_id & 0xFFFF, msg_id >> 16) + payload[:n]
-    return body + _CRC.pack(codec.crc16(body[1:] + bytes((crc_extra,))))
-
-
 def encode_debug_vect(seq: int, sysid: int, compid: int, name: bytes, time_usec: int, x, y, z) -> bytes:
     """DEBUG_VECT frame (``name`` up to 10 bytes; x, y, z rounded to float32)."""
-    return _frame2(_MSG_DEBUG_VECT, _CRC_DEBUG_VECT, _DEBUG_VECT.pack(time_usec, x, y, z, name), seq, sysid, compid)
+    return codec.encode_debug_vect(seq, sysid, compid, name, time_usec, x, y, z)
 
 
 def encode_named_value_float(seq: int, sysid: int, compid: int, name: bytes, time_boot_ms: int, value) -> bytes:
     """NAMED_VALUE_FLOAT frame (``name`` up to 10 bytes, ``value`` rounded to float32)."""
-    return _frame2(_MSG_NAMED_VALUE_FLOAT, _CRC_NAMED_VALUE_FLOAT, _NAMED_VALUE_FLOAT.pack(time_boot_ms, value, name),
-                   seq, sysid, compid)
+    return codec.encode_named_value_float(seq, sysid, compid, time_boot_ms, name, value)
 
 
 def time_boot_ms(k: int, dt: float) -> int:

@@ -13,6 +13,7 @@ written), 1 if the plant diverged, 2 on bad arguments.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -112,7 +113,17 @@ def main(args: argparse.Namespace) -> int:
     emu = Emulator(cfg, plant)
     ports = ", ".join(f"{cfg.host}:{cfg.base_port + i}" for i in cfg.vehicle_ids)
     print(f"fomuav sitl: vehicles {list(cfg.vehicle_ids)} on udp {ports}, clock {cfg.clock}, {cfg.steps} steps", file=sys.stderr, flush=True)
-    result = emu.run()
+    prof_path = os.environ.get("FOMUAV_SITL_PROFILE")  # benchmarks: cProfile of the emulator
+    if prof_path:
+        import cProfile  # noqa: PLC0415
+
+        prof = cProfile.Profile()
+        try:
+            result = prof.runcall(emu.run)
+        finally:
+            prof.dump_stats(prof_path.format(pid=os.getpid()))
+    else:
+        result = emu.run()
     print(f"fomuav sitl: {result.status.value} after {result.steps_done} steps; logs in {cfg.log_dir}", file=sys.stderr, flush=True)
     if result.status is ExitStatus.DIVERGED:
         print(f"fomuav sitl: failed: {result.message}", file=sys.stderr)

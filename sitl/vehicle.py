@@ -310,7 +310,7 @@ class VehicleLink:
     def build(self, mid: int):
         """The pymavlink message ``mid`` describing the vehicle now, or None if unsupported."""
         s, mav = self.snapshot, self.ep.mav
-        if mid in codec.HOT_MESSAGES:
+        if mid in codec.HOT_MESSAGES and mid in tm.DEFAULT_INTERVALS_S:
             return mavlink2.mavlink_map[mid](*self._hot_values(mid))
         if mid == tm.MSG_HEARTBEAT:
             return mav.heartbeat_encode(*tm.heartbeat_fields(self.armed, self.failsafe))

@@ -47,8 +47,11 @@ __all__ = [
     "MSG_LOCAL_POSITION_NED",
     "MSG_SET_POSITION_TARGET_LOCAL_NED",
     "MSG_NAMED_VALUE_FLOAT",
+    "MSG_DEBUG_VECT",
     "NamedValueFloat",
+    "DebugVect",
     "encode_named_value_float",
+    "encode_debug_vect",
     "HOT_MESSAGES",
     "HotSpec",
     "SystemTime",
@@ -92,6 +95,7 @@ MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_POSITION_TARGET_LOCAL_NED = 84
 MSG_NAMED_VALUE_FLOAT = 251
+MSG_DEBUG_VECT = 250
 
 
 # --------------------------------------------------------------------------- CRC
@@ -197,6 +201,18 @@ class NamedValueFloat(NamedTuple):
     get_type = _get_type
 
 
+class DebugVect(NamedTuple):
+    """DEBUG_VECT: ``name`` (str when decoded; bytes <= 10 when encoding), time (us), x, y, z (float32)."""
+
+    name: str
+    time_usec: int
+    x: float
+    y: float
+    z: float
+    MSG_NAME = "DEBUG_VECT"
+    get_type = _get_type
+
+
 @dataclass(frozen=True)
 class HotSpec:
     """How one hot message is laid out: ``wire`` struct (fields sorted by size, as MAVLink
@@ -240,6 +256,8 @@ HOT_MESSAGES: dict[int, HotSpec] = {
     MSG_NAMED_VALUE_FLOAT: HotSpec(
         MSG_NAMED_VALUE_FLOAT, "NAMED_VALUE_FLOAT", 170, struct.Struct("<If10s"), (0, 2, 1), NamedValueFloat
     ),
+    # wire: time_usec, x, y, z, name (the controllers' per-step signals into the vehicle's tlog)
+    MSG_DEBUG_VECT: HotSpec(MSG_DEBUG_VECT, "DEBUG_VECT", 49, struct.Struct("<Q3f10s"), (4, 0, 1, 2, 3), DebugVect),
 }
 
 _HDR = struct.Struct("<BBBBBBBHB")
@@ -264,6 +282,7 @@ _ATT = HOT_MESSAGES[MSG_ATTITUDE].wire
 _SYS = HOT_MESSAGES[MSG_SYSTEM_TIME].wire
 _SPT = HOT_MESSAGES[MSG_SET_POSITION_TARGET_LOCAL_NED].wire
 _NVF = HOT_MESSAGES[MSG_NAMED_VALUE_FLOAT].wire
+_DBV = HOT_MESSAGES[MSG_DEBUG_VECT].wire
 
 
 def encode_local_position_ned(seq, sysid, compid, time_boot_ms, x, y, z, vx, vy, vz) -> bytes:
@@ -332,12 +351,18 @@ def encode_named_value_float(seq, sysid, compid, time_boot_ms, name: bytes, valu
     return _frame(MSG_NAMED_VALUE_FLOAT, 170, _NVF.pack(time_boot_ms, value, name), seq, sysid, compid)
 
 
+def encode_debug_vect(seq, sysid, compid, name: bytes, time_usec, x, y, z) -> bytes:
+    """DEBUG_VECT frame: ``name`` bytes (at most 10), ``time_usec`` (us), ``x, y, z`` float32."""
+    return _frame(MSG_DEBUG_VECT, 49, _DBV.pack(time_usec, x, y, z, name), seq, sysid, compid)
+
+
 _ENCODERS = {
     MSG_SYSTEM_TIME: encode_system_time,
     MSG_ATTITUDE: encode_attitude,
     MSG_LOCAL_POSITION_NED: encode_local_position_ned,
     MSG_SET_POSITION_TARGET_LOCAL_NED: encode_set_position_target_local_ned,
     MSG_NAMED_VALUE_FLOAT: encode_named_value_float,
+    MSG_DEBUG_VECT: encode_debug_vect,
 }
 
 
@@ -441,4 +466,6 @@ def decode_hot(frame: Frame):
         return spec.tuple_type._make(w)
     if frame.msg_id == MSG_NAMED_VALUE_FLOAT:  # char[10] -> str, as pymavlink decodes it
         return NamedValueFloat(w[0], w[2].split(b"\0", 1)[0].decode("ascii", errors="replace"), w[1])
+    if frame.msg_id == MSG_DEBUG_VECT:
+        return DebugVect(w[4].split(b"\0", 1)[0].decode("ascii", errors="replace"), w[0], w[1], w[2], w[3])
     return spec.tuple_type._make([w[j] for j in spec.order])

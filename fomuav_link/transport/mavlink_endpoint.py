@@ -19,7 +19,8 @@ API (everything non-blocking; wait with :meth:`MavlinkEndpoint.wait` or ``select
 
 Receiving, per datagram: frames are cut (:func:`~fomuav_link.transport.mavlink_codec.split_frames`),
 each frame's message id must be in the dialect (``common``) and its CRC must match; a frame that
-passes is appended to the tlog (timestamp from ``clock_us``), then, with signing on, must be
+passes is appended to the tlog (timestamp from ``clock_us``; the datagram's frames in one
+``os.write``, in order), then, with signing on, must be
 signed with the key and carry a timestamp newer than the last one of its stream (link id,
 system, component); then it is decoded (hot messages by the fast codec into named tuples with
 pymavlink's field names, everything else by pymavlink) and its sender becomes a peer. Anything
@@ -297,15 +298,18 @@ class MavlinkEndpoint:
         if error is not None:
             self.rejected[error] += 1
         out = []
+        logged: list[bytes] = []
         for frame in frames:
-            r = self._accept(frame, addr)
+            r = self._accept(frame, addr, logged)
             if r is not None:
                 out.append(r)
+        if logged and self.tlog is not None:  # the datagram's frames in one os.write, in order
+            self.tlog.write_many(self.clock_us(), logged)
         if out:
             self._touch(addr, time.monotonic() if now is None else now)
         return out
 
-    def _accept(self, frame: codec.Frame, addr: Address) -> Received | None:
+    def _accept(self, frame: codec.Frame, addr: Address, logged: list[bytes]) -> Received | None:
         crc_extra = _CRC_EXTRA.get(frame.msg_id)
         if crc_extra is None:
             self.rejected["unknown_message"] += 1
@@ -313,8 +317,7 @@ class MavlinkEndpoint:
         if not codec.crc_ok(frame, crc_extra):
             self.rejected["bad_crc"] += 1
             return None
-        if self.tlog is not None:
-            self.tlog.write(self.clock_us(), frame.raw)
+        logged.append(frame.raw)  # valid frames go to the tlog, refused by signing or not
         if self.signing_key is not None and not self._signature_ok(frame):
             return None
         msg = codec.decode_hot(frame) if frame.version == 2 else None

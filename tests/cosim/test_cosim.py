@@ -22,6 +22,7 @@ from pymavlink import mavutil
 
 from controllers.run_cli import RunOptions, run_distributed
 from controllers.swarm import swarm_scenario, with_fields
+from controllers.vehicle_link import SIGNALS_EVERY
 from fomuav_link._cli_sim import open_plant
 from fomuav_link.scenario import apply_overrides, dump_scenario_toml, load_scenario
 from fomuav_link.sim import simulate
@@ -74,9 +75,11 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
             s_seen[m.time_usec // 10_000] = (m.x, m.y, m.z)
         elif m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "m_hat":
             m_seen[m.time_boot_ms // 10] = m.value
-    assert sorted(s_seen) == list(range(50)) and sorted(m_seen) == list(range(50))
-    assert np.array_equal(np.array([s_seen[k] for k in range(50)]), ctl["s"].astype(np.float32))
-    assert np.array_equal(np.array([m_seen[k] for k in range(50)]), ctl["m_hat"].astype(np.float32))
+    # (every SIGNALS_EVERY-th step by default; every step in controller_<i>.npz)
+    ks = list(range(0, 50, SIGNALS_EVERY))
+    assert SIGNALS_EVERY > 1 and sorted(s_seen) == ks and sorted(m_seen) == ks
+    assert np.array_equal(np.array([s_seen[k] for k in ks]), ctl["s"][ks].astype(np.float32))
+    assert np.array_equal(np.array([m_seen[k] for k in ks]), ctl["m_hat"][ks].astype(np.float32))
 
 
 def test_fmu_plant_run_matches_sim_with_the_fmu(tmp_path, port_block):

@@ -26,6 +26,9 @@ def _values(msg_id: int, rng: random.Random) -> tuple:
     if msg_id == codec.MSG_NAMED_VALUE_FLOAT:
         name = bytes(rng.choice(b"abcdefghijklmnopqrstuvwxyz_0123456789") for _ in range(rng.randrange(1, 11)))
         return (rng.randrange(2**32), name, _rand_f32(rng))
+    if msg_id == codec.MSG_DEBUG_VECT:
+        name = bytes(rng.choice(b"abcdefghijklmnopqrstuvwxyz_0123456789") for _ in range(rng.randrange(1, 11)))
+        return (name, rng.randrange(0, 2**64), _rand_f32(rng), _rand_f32(rng), _rand_f32(rng))
     if msg_id == codec.MSG_SET_POSITION_TARGET_LOCAL_NED:
         ints = (rng.randrange(2**32), rng.randrange(256), rng.randrange(256), rng.randrange(256), rng.randrange(2**16))
         # zeros at the end exercise the payload truncation
