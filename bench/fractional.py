@@ -31,7 +31,6 @@ Part 3 -- the per-step calls of the controllers and leaders (``--hot`` runs
 from __future__ import annotations
 
 import argparse
-import math
 import platform
 import time
 from dataclasses import dataclass

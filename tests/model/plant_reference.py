@@ -6,8 +6,6 @@ bit for bit."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from fomuav_link.fractional import RLIntegral
 
 
