@@ -83,7 +83,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from ..errors import ConfigError
 from ._libm import tgamma
@@ -141,7 +140,7 @@ class SOETable:
 def rl_kernel(beta: float, t: np.ndarray) -> np.ndarray:
     """The exact kernel ``t**(beta-1)/Gamma(beta)`` for ``t > 0`` (s)."""
     t = np.asarray(t, dtype=float)
-    return np.exp((beta - 1.0) * np.log(t) - special.gammaln(beta))
+    return np.exp((beta - 1.0) * np.log(t) - math.lgamma(beta))
 
 
 def gl_history_weights(beta: float, k: np.ndarray) -> np.ndarray:
@@ -165,6 +164,8 @@ def gl_history_weights(beta: float, k: np.ndarray) -> np.ndarray:
         out[small] = table[k[small].astype(np.int64)]
     big = ~small
     if np.any(big):
+        from scipy import special  # noqa: PLC0415 - 0.2 s to import; only the GL tables need it
+
         kb = k[big]
         c2 = (beta - 1.0) * (beta - 2.0) / 2.0
         lead = np.exp((beta - 1.0) * np.log(kb) - special.gammaln(beta))
