@@ -68,6 +68,11 @@ class SetpointDecoder:
         a = (msg.afx, msg.afy, msg.afz)
         if not all(math.isfinite(c) for c in a):
             return None, "non_finite"
+        if msg.type_mask & FORCE_SET:  # the hot path: NED -> NEU is z -> -z, exact
+            fx, fy, fz = float(a[0]), float(a[1]), -float(a[2])
+            if math.sqrt(fx * fx + fy * fy + fz * fz) > MAX_FORCE_N:
+                return None, "out_of_range"
+            return np.array((fx, fy, fz)), None
         vec = wire.ned_to_neu(np.array(a, dtype=np.float64))
         if msg.type_mask & FORCE_SET:
             u = vec

@@ -31,7 +31,6 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fomuav_link.transport import mavlink_codec as codec
-from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
 
 from . import telemetry as tm
@@ -297,9 +296,10 @@ class VehicleLink:
     def _hot_values(self, mid: int) -> tuple:
         s = self.snapshot
         ms = s.time_boot_ms
-        if mid == codec.MSG_LOCAL_POSITION_NED:
-            x, v = wire.neu_to_ned(s.x), wire.neu_to_ned(s.v)
-            return (ms, x[0], x[1], x[2], v[0], v[1], v[2])
+        if mid == codec.MSG_LOCAL_POSITION_NED:  # NEU -> NED: z -> -z (exact, as wire.neu_to_ned)
+            x0, x1, x2 = s.x.tolist()
+            v0, v1, v2 = s.v.tolist()
+            return (ms, x0, x1, -x2, v0, v1, -v2)
         if mid == codec.MSG_ATTITUDE:
             roll, pitch = tm.attitude_from_force(s.u_applied if s.k > 0 else self.hover)
             return (ms, roll, pitch, 0.0, 0.0, 0.0, 0.0)
