@@ -52,15 +52,20 @@ __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 _T_IMPORT = time.time()
 
 
+def _lag_steps(dt: float, delay_s: float) -> int:
+    """``m`` when ``delay/dt`` is (within 1e-9 of) a whole ``m``, else ``floor(delay/dt)``."""
+    steps = delay_s / dt
+    m = round(steps)
+    if abs(steps - m) <= 1e-9 * max(1.0, abs(steps)):
+        return int(m)
+    return math.floor(steps)
+
+
 def needed_step(k: int, dt: float, delay_s: float) -> int:
     """The newest neighbour step a receiver at step ``k`` needs for delay ``delay_s``:
     ``k - m`` when ``delay/dt`` is (within 1e-9 of) a whole ``m``, else ``k - floor(delay/dt)``
     (the later sample of the interpolation); never below 0."""
-    steps = delay_s / dt
-    m = round(steps)
-    if abs(steps - m) <= 1e-9 * max(1.0, abs(steps)):
-        return max(0, k - m)
-    return max(0, k - math.floor(steps))
+    return max(0, k - _lag_steps(dt, delay_s))
 
 
 class NeighbourFeed:
@@ -230,6 +235,7 @@ class Follower:
             st.status = "running"
             leader_sign = ctrl.leader_sign
             weights = [np.float64(ln.weight) for ln in links]
+            lags = [(ln.sender, _lag_steps(dt, ln.delay_s)) for ln in links]  # needed_step, per step
             k = k_ctrl = 0
             while k <= steps:
                 t0 = time.monotonic()
@@ -246,7 +252,7 @@ class Follower:
                 pub.add(k, k * dt, x, v)
                 if k == steps:
                     pub.flush(final=True)
-                needs = {ln.sender: needed_step(k, dt, ln.delay_s) for ln in links}
+                needs = {s: (k - lag if k > lag else 0) for s, lag in lags}
                 self._wait_neighbours(inbox, needs, t1, dt)
                 t2 = time.monotonic()
                 st.wait_neighbours_s += t2 - t1

@@ -57,6 +57,9 @@ TYPE_MASK_ATTITUDE = 1 | 2 | 4  # ATTITUDE_TARGET_TYPEMASK: ignore body rates
 MAV_FRAME_LOCAL_NED = 1
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_RESULT_ACCEPTED = 0
+MSG_STATUSTEXT = 253
+#: what a controller reads while stepping: its telemetry and the vehicle's notices (failsafe)
+_STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, MSG_STATUSTEXT))
 
 def encode_debug_vect(seq: int, sysid: int, compid: int, name: bytes, time_usec: int, x, y, z) -> bytes:
     """DEBUG_VECT frame (``name`` up to 10 bytes; x, y, z rounded to float32)."""
@@ -180,6 +183,7 @@ class VehicleLink:
     def wait_state(self, k: int, timeout: float, newest: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
         """``(k_read, x (3,), v (3,))`` NEU from the LOCAL_POSITION_NED of step ``k``.
 
+        Only LOCAL_POSITION_NED and STATUSTEXT are decoded (the step's other frames are passed over).
         Lockstep (``newest=False``): exactly step ``k``; other stamps are counted as stale.
         Real time (``newest=True``): the newest telemetry stamped ``>= k`` (skipped steps counted).
         Raises TransportError after ``timeout`` s without it.
@@ -189,7 +193,7 @@ class VehicleLink:
         deadline = t0 + timeout
         found = None
         while True:
-            for r in self.ep.receive():
+            for r in self.ep.receive(only=_STEPPING_READS):  # ATTITUDE, m_true, ...: not decoded
                 if r.msg_id == codec.MSG_LOCAL_POSITION_NED and r.sysid == self.target:
                     m = r.msg
                     self.stats.telemetry += 1

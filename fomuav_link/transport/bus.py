@@ -57,6 +57,8 @@ __all__ = [
 
 #: One record of the state stream as a numpy structured dtype (little-endian, 64 bytes).
 STATE_DTYPE = np.dtype([("k", "<i8"), ("t", "<f8"), ("x", "<f8", (3,)), ("v", "<f8", (3,))])
+_NO_RECORDS = np.empty(0, dtype=STATE_DTYPE)
+_NO_RECORDS.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -302,12 +304,15 @@ class StateInbox:
                 self._cond.wait(remaining if remaining is not None else 1.0)
 
     def drain(self, uav: int) -> np.ndarray:
-        """Records of ``uav`` received since the last drain, oldest first (``STATE_DTYPE`` (m,))."""
+        """Records of ``uav`` received since the last drain, oldest first (``STATE_DTYPE`` (m,);
+        a shared read-only empty array when there is none)."""
+        if not self._pending[uav]:  # most steps (batched publishers): no lock, no allocation
+            return _NO_RECORDS
         with self._cond:
             parts = self._pending[uav]
             self._pending[uav] = []
         if not parts:
-            return np.empty(0, dtype=STATE_DTYPE)
+            return _NO_RECORDS
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 

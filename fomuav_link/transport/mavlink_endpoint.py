@@ -179,6 +179,8 @@ class MavlinkEndpoint:
         self.peers_seen: Counter[Address] = Counter()
         self.peers_dropped = 0
         self.frames_in = 0
+        #: frames passed over by ``receive(only=...)``.
+        self.skipped = 0
         self.frames_out = 0
         self.send_errors = 0
 
@@ -272,8 +274,13 @@ class MavlinkEndpoint:
         r, _, _ = select.select([self._require()], [], [], timeout)
         return bool(r)
 
-    def receive(self, max_datagrams: int = 512, now: float | None = None) -> list[Received]:
-        """Read every datagram waiting (at most ``max_datagrams``) and return the accepted messages."""
+    def receive(self, max_datagrams: int = 512, now: float | None = None,
+                only: frozenset[int] | None = None) -> list[Received]:
+        """Read every datagram waiting (at most ``max_datagrams``) and return the accepted messages.
+
+        ``only``: message ids this caller reads; frames of other ids are passed over without a
+        CRC check, decoding or logging (counted in ``skipped``) -- for a client that reads a few
+        messages of a stream (a controller reading its telemetry), never for a vehicle."""
         sock = self._require()
         now = time.monotonic() if now is None else now
         out: list[Received] = []
@@ -285,21 +292,26 @@ class MavlinkEndpoint:
             except OSError:  # e.g. ICMP errors surfaced on some platforms: not a datagram
                 self.rejected["socket_error"] += 1
                 break
-            out.extend(self.feed(data, addr, now))
+            out.extend(self.feed(data, addr, now, only))
         return out
 
     def reject(self, reason: str, n: int = 1) -> None:
         """Count ``n`` dropped messages under ``reason`` (applications add their own reasons)."""
         self.rejected[reason] += n
 
-    def feed(self, datagram: bytes, addr: Address, now: float | None = None) -> list[Received]:
-        """Decode one datagram from ``addr`` (no socket involved): the accepted messages."""
+    def feed(self, datagram: bytes, addr: Address, now: float | None = None,
+             only: frozenset[int] | None = None) -> list[Received]:
+        """Decode one datagram from ``addr`` (no socket involved): the accepted messages
+        (``only``: see :meth:`receive`)."""
         frames, error = codec.split_frames(datagram)
         if error is not None:
             self.rejected[error] += 1
         out = []
         logged: list[bytes] = []
         for frame in frames:
+            if only is not None and frame.msg_id not in only:
+                self.skipped += 1
+                continue
             r = self._accept(frame, addr, logged)
             if r is not None:
                 out.append(r)

@@ -94,3 +94,19 @@ def test_bad_arguments_name_themselves():
     with pytest.raises(ConfigError, match="--out"):
         parse_udp_url("tcp:1.2.3.4")
     assert parse_udp_url("udp:127.0.0.1:14550") == ("127.0.0.1", 14550)
+
+
+def test_receive_only_passes_over_other_frames_and_tlog_keeps_one_write_per_datagram(tmp_path):
+    lpn = codec.encode_local_position_ned(0, 2, 1, 10, 1.0, 2.0, -3.0, 0.0, 0.0, 0.0)
+    att = codec.encode_attitude(1, 2, 1, 10, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0)
+    dbv = codec.encode_debug_vect(2, 2, 1, b"s", 10_000, 1.0, 2.0, 3.0)
+    ep = MavlinkEndpoint(1, 1, bind=("127.0.0.1", 0), tlog=TlogWriter(tmp_path / "a.tlog"))
+    with ep:
+        got = ep.feed(att + lpn + dbv, ("127.0.0.1", 9), only=frozenset({codec.MSG_LOCAL_POSITION_NED}))
+        assert [r.name for r in got] == ["LOCAL_POSITION_NED"] and ep.skipped == 2
+        assert (got[0].msg.x, got[0].msg.z) == (1.0, -3.0)
+        every = ep.feed(att + lpn + dbv, ("127.0.0.1", 9))  # DEBUG_VECT by the fast codec too
+        assert [r.name for r in every] == ["ATTITUDE", "LOCAL_POSITION_NED", "DEBUG_VECT"]
+        assert every[2].msg.name == "s" and every[2].msg.time_usec == 10_000 and every[2].msg.z == 3.0
+    records = read_tlog(tmp_path / "a.tlog").records
+    assert [r.packet for r in records] == [lpn, att, lpn, dbv]  # received frames, in order
