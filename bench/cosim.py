@@ -9,7 +9,8 @@ vehicles in one emulator process and one process each. The real-time factor is s
 over the stepping wall time (first follower reading step 0 to the last follower reading the
 final step; start-up is reported apart). Real time: Example 2 at 100 Hz, deadline misses of the
 vehicles and controllers, step jitter and zenoh latency. ``--profile`` adds a cProfile of one
-follower of Example 2 (top functions by internal time). Prints markdown tables; the author
+follower and of the emulator process of Example 2 (top functions by internal time;
+the emulator through FOMUAV_SITL_PROFILE). Prints markdown tables; the author
 records them in bench/results/cosim.md with the machine's load.
 """
 
