@@ -391,22 +391,23 @@ class MavlinkEndpoint:
     def send_frames(self, frames: list[bytes], to: Address | None = None) -> None:
         """Send several whole frames as ONE datagram (MAVLink allows back-to-back frames in a UDP
         datagram; pymavlink, MAVSDK and QGroundControl parse them all) to ``to`` or every
-        destination; one tlog record per frame, written in one ``os.write``."""
+        destination; one tlog record per frame, written in one ``os.write`` after the sends."""
         if not frames:
             return
         sock = self._require()
         dests = (to,) if to is not None else self._dests
         if not dests:
             return
-        if self.tlog is not None:
-            self.tlog.write_many(self.clock_us(), frames)
+        stamp = self.clock_us()
         self.frames_out += len(frames)
         buf = b"".join(frames)
-        for addr in dests:
+        for addr in dests:  # send first: the receiver starts while we log
             try:
                 sock.sendto(buf, addr)
             except OSError:
                 self.send_errors += 1
+        if self.tlog is not None:
+            self.tlog.write_many(stamp, frames)
 
     def send_raw(self, buf: bytes, to: Address | None = None) -> bytes:
         """Log ``buf`` (one whole frame) to the tlog once and send it to ``to`` or every destination
