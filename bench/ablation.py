@@ -15,7 +15,6 @@ import time
 
 from fomuav_link.control.base import make_controller
 from fomuav_link.control.ftag import FTAG
-from fomuav_link.control.law import AdaptiveSlidingMode
 from fomuav_link.metrics import compute_metrics
 from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict
 from fomuav_link.sim import simulate
@@ -32,19 +31,7 @@ ITEMS = [
 
 
 def _law(sc, changes):
-    base = make_controller(sc, len(sc.followers))
-    variant = dataclasses.replace(FTAG, **changes)
-    return AdaptiveSlidingMode(
-        variant,
-        sc.controller,
-        n=len(sc.followers),
-        alpha=sc.model.alpha,
-        g=sc.model.g,
-        dt=sc.clock.dt,
-        memory=sc.numerics.memory,
-        tol=sc.numerics.soe_tol,
-        horizon=sc.numerics.horizon(sc.clock),
-    ) if changes else base
+    return make_controller(sc, len(sc.followers), dataclasses.replace(FTAG, **changes))
 
 
 def _printed_saturation(sc):

@@ -19,7 +19,7 @@ A controller's memory (fractional integrals, adaptive estimates) is reset by
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -70,11 +70,13 @@ class Controller(Protocol):
         """Restore a state from get_state (bit-identical continuation)."""
 
 
-def make_controller(scenario: "Scenario", n: int) -> Controller:
+def make_controller(scenario: "Scenario", n: int, variant: Any | None = None) -> Controller:
     """The controller named by ``scenario.controller.kind`` for ``n`` followers.
 
     Uses the scenario's gains, ``model.alpha``, ``model.g``, ``clock.dt`` and the fractional
     memory of ``numerics`` (``memory``, ``soe_tol``, horizon = the run's duration unless given).
+    ``variant`` (a :class:`~fomuav_link.control.law.LawVariant`) replaces the named kind, for
+    studies that switch single terms or signs (``bench/ablation.py``).
     """
     from .baseline import BASELINE  # noqa: PLC0415 - the laws import this module
     from .ftag import FTAG  # noqa: PLC0415
@@ -84,10 +86,10 @@ def make_controller(scenario: "Scenario", n: int) -> Controller:
     if not isinstance(n, int) or n < 1:
         raise ConfigError(f"n: the number of followers must be an integer >= 1, got {n!r}")
     kind = scenario.controller.kind
-    if kind not in CONTROLLER_KINDS:
+    if variant is None and kind not in CONTROLLER_KINDS:
         raise ConfigError(f"controller.kind: must be one of {CONTROLLER_KINDS}, got {kind!r}")
     return AdaptiveSlidingMode(
-        {"ftag": FTAG, "published": PUBLISHED, "baseline": BASELINE}[kind],
+        variant if variant is not None else {"ftag": FTAG, "published": PUBLISHED, "baseline": BASELINE}[kind],
         scenario.controller,
         n=n,
         alpha=scenario.model.alpha,

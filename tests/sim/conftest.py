@@ -4,7 +4,7 @@ import functools
 
 import pytest
 
-from fomuav_link.control import AdaptiveSlidingMode
+from fomuav_link.control import make_controller
 from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict
 from fomuav_link.sim import simulate
 
@@ -21,17 +21,7 @@ def scenario_for(name: str, kind: str = "ftag", duration: float = COMPARE_DURATI
 
 def controller_for(sc, variant):
     """The law of ``variant`` with the scenario's gains, for all its followers."""
-    return AdaptiveSlidingMode(
-        variant,
-        sc.controller,
-        n=len(sc.followers),
-        alpha=sc.model.alpha,
-        g=sc.model.g,
-        dt=sc.clock.dt,
-        memory=sc.numerics.memory,
-        tol=sc.numerics.soe_tol,
-        horizon=sc.numerics.horizon(sc.clock),
-    )
+    return make_controller(sc, len(sc.followers), variant)
 
 
 @functools.lru_cache(maxsize=None)
