@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from fomuav_link.errors import ConfigError, FMUError, FMUVariableError, NumericalError
-from fomuav_link.model.plant import PlantOutput
+from fomuav_link.model.plant import PlantOutput, check_command
 from fomuav_link.scenario import AxisSignal, Scenario
 
 from .mapping import OPTIONAL_OUTPUTS, REQUIRED, resolve_mapping
@@ -400,20 +400,7 @@ class FMUPlant:
         """Advance every vehicle from control step ``k`` to ``k + 1`` holding ``u_c`` (n, 3) N NEU."""
         if not self._slaves:
             raise FMUError("FMUPlant.step: call reset() first (the FMU instances are not initialised)")
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
-            raise ConfigError(f"k: must be an integer control step, got {k!r}")
-        if k != self._k:
-            raise ConfigError(f"k: the plant is at step {self._k}, got a command for step {k}")
-        try:
-            u = np.asarray(u_c, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(f"u_c: must be a numeric (n, 3) array, got {type(u_c).__name__}") from None
-        if u.shape != (self.n, 3):
-            raise ConfigError(f"u_c: must have shape {(self.n, 3)} (n vehicles x 3, N NEU), got {u.shape}")
-        bad = ~np.all(np.isfinite(u), axis=1)
-        if np.any(bad):
-            ids = [self.vehicle_ids[r] for r in np.flatnonzero(bad)]
-            raise NumericalError(f"u_c: non-finite commanded force for vehicle(s) {ids} at step {k}: {u[bad].tolist()}")
+        u = check_command(u_c, k, self._k, self.vehicle_ids)
         t_c = k * self.dt
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
             self._in_val[0], self._in_val[1], self._in_val[2] = u[i, 0], u[i, 1], u[i, 2]

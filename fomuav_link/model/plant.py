@@ -50,7 +50,7 @@ from .actuator import Actuator
 from .payload import PayloadSchedule
 from .signals import SinusoidSignal
 
-__all__ = ["PlantParams", "PlantOutput", "FractionalPlant", "hover_force"]
+__all__ = ["PlantParams", "PlantOutput", "FractionalPlant", "hover_force", "check_command"]
 
 
 @dataclass(frozen=True)
@@ -142,6 +142,29 @@ def hover_force(params: PlantParams, t: float | None = None) -> np.ndarray:
     return u
 
 
+def check_command(u_c: Any, k: Any, expected_k: int, vehicle_ids: Sequence[int]) -> np.ndarray:
+    """The validation every plant applies to a command: ``k`` the integer step the plant is at,
+    ``u_c`` a finite (n, 3) force in N NEU for ``n = len(vehicle_ids)``. Returns ``u_c`` as a
+    float64 array; ConfigError for a wrong step, type or shape, NumericalError (naming the
+    vehicles) for NaN/Inf."""
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise ConfigError(f"k: must be an integer control step, got {k!r}")
+    if k != expected_k:
+        raise ConfigError(f"k: the plant is at step {expected_k}, got a command for step {k}")
+    try:
+        u = np.asarray(u_c, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"u_c: must be a numeric (n, 3) array, got {type(u_c).__name__}") from None
+    shape = (len(vehicle_ids), 3)
+    if u.shape != shape:
+        raise ConfigError(f"u_c: must have shape {shape} (n vehicles x 3, N NEU), got {u.shape}")
+    if not np.isfinite(u).all():
+        bad = ~np.all(np.isfinite(u), axis=1)
+        ids = [vehicle_ids[r] for r in np.flatnonzero(bad)]
+        raise NumericalError(f"u_c: non-finite commanded force for vehicle(s) {ids} at step {k}: {u[bad].tolist()}")
+    return u
+
+
 class FractionalPlant:
     """The plant of ``params.n`` vehicles, stepped at the control rate.
 
@@ -230,21 +253,7 @@ class FractionalPlant:
         )
 
     def _check_command(self, u_c: Any, k: int) -> np.ndarray:
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
-            raise ConfigError(f"k: must be an integer control step, got {k!r}")
-        if k != self._k:
-            raise ConfigError(f"k: the plant is at step {self._k}, got a command for step {k}")
-        try:
-            u = np.asarray(u_c, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(f"u_c: must be a numeric (n, 3) array, got {type(u_c).__name__}") from None
-        if u.shape != self._shape:
-            raise ConfigError(f"u_c: must have shape {self._shape} (n vehicles x 3, N NEU), got {u.shape}")
-        if not np.isfinite(u).all():
-            bad = ~np.all(np.isfinite(u), axis=1)
-            ids = [self.params.vehicle_ids[r] for r in np.flatnonzero(bad)]
-            raise NumericalError(f"u_c: non-finite commanded force for vehicle(s) {ids} at step {k}: {u[bad].tolist()}")
-        return u
+        return check_command(u_c, k, self._k, self.params.vehicle_ids)
 
     def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
         """Advance from control step ``k`` to ``k + 1`` holding ``u_c`` (n, 3) N NEU."""
