@@ -46,7 +46,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--scenario", nargs="*", default=["example1", "example2"])
     args = ap.parse_args()
-    print("| scenario | variant | status | steady hull distance (m) | steady max error (m) | conv. time (s) | final m_hat mean (kg) | wall (s) |")
+    print(
+        "| scenario | variant | status | steady hull distance (m) | steady max error (m) | conv. time (s) | final m_hat mean (kg) | wall (s) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for name in args.scenario:
         sc0 = apply_overrides(load_scenario(name), duration=args.duration)

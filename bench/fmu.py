@@ -24,12 +24,12 @@ from pathlib import Path
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 import numpy as np  # noqa: E402
+from fomuav_link.fmu.build import cached_fmu  # noqa: E402
+from fomuav_link.fmu.plant import FMUPlant  # noqa: E402
 
 from fomuav_link.model.plant import FractionalPlant  # noqa: E402
 from fomuav_link.scenario import apply_overrides, load_scenario  # noqa: E402
 from fomuav_link.sim import simulate  # noqa: E402
-from fmu.build import cached_fmu  # noqa: E402
-from fmu.plant import FMUPlant  # noqa: E402
 
 
 def _time_steps(plant, n: int, steps: int, repeat: int) -> float:
@@ -58,8 +58,10 @@ def _scenario(memory: str, substeps: int, steps: int):
 
 def step_costs(path, steps: int, repeat: int) -> list[str]:
     """The cost table: Python plant (and the FMU plant unless ``path`` is None)."""
-    rows = ["| n | substeps | memory | internal steps timed | Python plant µs/step | FMU plant µs/step |",
-            "|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "| n | substeps | memory | internal steps timed | Python plant µs/step | FMU plant µs/step |",
+        "|---|---|---|---|---|---|",
+    ]
     for memory in ("soe", "full"):
         for substeps in (1, 10):
             for n in (1, 10):
@@ -89,14 +91,18 @@ def open_loop(path, duration: float = 60.0) -> str:
             a, b = py.step(u, k), fp.step(u, k)
             worst_x = max(worst_x, float(np.max(np.abs(a.x - b.x))))
             worst_v = max(worst_v, float(np.max(np.abs(a.v - b.v))))
-    return (f"open loop {duration:.0f} s, {len(ids)} vehicles, soe, dt 10 ms x 10 substeps: "
-            f"max |x_py - x_fmu| = {worst_x:.3g} m, max |v_py - v_fmu| = {worst_v:.3g}")  # fmt: skip
+    return (
+        f"open loop {duration:.0f} s, {len(ids)} vehicles, soe, dt 10 ms x 10 substeps: "
+        f"max |x_py - x_fmu| = {worst_x:.3g} m, max |v_py - v_fmu| = {worst_v:.3g}"
+    )
 
 
 def agreement(path, durations=(20.0, 60.0)) -> list[str]:
     """Closed loop, Example 2: simulate() with the FMU plant against the Python plant."""
-    rows = ["| switching | duration s | max \\|x_py - x_fmu\\| m | bit-identical | t where > 1e-9 m | py wall s | FMU wall s |",
-            "|---|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "| switching | duration s | max \\|x_py - x_fmu\\| m | bit-identical | t where > 1e-9 m | py wall s | FMU wall s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for switching in ("boundary", "sign"):
         for duration in durations:
             sc = apply_overrides(load_scenario("example2"), duration=duration, switching=switching)
@@ -110,7 +116,9 @@ def agreement(path, durations=(20.0, 60.0)) -> list[str]:
             over = np.flatnonzero(d > 1e-9)
             t_over = f"{over[0] * sc.clock.dt:.2f}" if len(over) else "never"
             same = "yes" if np.array_equal(ref.x, got.x) and np.array_equal(ref.v, got.v) else "no"
-            rows.append(f"| {switching} | {duration:.0f} | {d.max():.2e} | {same} | {t_over} | {t1 - t0:.1f} | {t2 - t1:.1f} |")
+            rows.append(
+                f"| {switching} | {duration:.0f} | {d.max():.2e} | {same} | {t_over} | {t1 - t0:.1f} | {t2 - t1:.1f} |"
+            )
     return rows
 
 
@@ -127,8 +135,10 @@ def amplification(duration=12.0, eps=1e-15) -> list[str]:
         a, b = simulate(sc), simulate(pert)
         d = np.max(np.abs(a.x - b.x), axis=(1, 2))
         k = [int(round(t / sc.clock.dt)) for t in (4.0, 8.0, 12.0)]
-        rows.append(f"| {switching} | {abs(pert.followers[0].x0[0] - sc.followers[0].x0[0]):.1e} | "
-                    f"{d[k[0]]:.1e} | {d[k[1]]:.1e} | {d[min(k[2], len(d) - 1)]:.1e} |")  # fmt: skip
+        rows.append(
+            f"| {switching} | {abs(pert.followers[0].x0[0] - sc.followers[0].x0[0]):.1e} | "
+            f"{d[k[0]]:.1e} | {d[k[1]]:.1e} | {d[min(k[2], len(d) - 1)]:.1e} |"
+        )
     return rows
 
 

@@ -45,7 +45,7 @@ A = 0.9
 
 def exact(t: np.ndarray) -> np.ndarray:
     """E_a(-t^a) (real part; the imaginary part is zero for real arguments)."""
-    return np.real(mittag_leffler(-np.asarray(t, dtype=float) ** A, A, 1.0))
+    return np.real(mittag_leffler(-(np.asarray(t, dtype=float) ** A), A, 1.0))
 
 
 def rhs(t: float, y: np.ndarray) -> np.ndarray:
@@ -142,18 +142,46 @@ def ours_run(h: float, T: float, memory: str):
 
 
 HOT_CALLS = [
-    ("RLIntegral(0.9).step, (10,) [m_hat law]", lambda: RLIntegral(A, 0.01, (10,), horizon=60.0), lambda o, x: o.step(x, x)),
-    ("RLIntegral(0.9).step, (10, 3) [a (n, 3) law]", lambda: RLIntegral(A, 0.01, (10, 3), horizon=60.0), lambda o, x: o.step(x, x)),
-    ("RLIntegral(0.9).step, (10, 3, 9) [NN weights]", lambda: RLIntegral(A, 0.01, (10, 3, 9), horizon=60.0),
-     lambda o, x: o.step(x, x)),  # fmt: skip
-    ("RLIntegral(0.1).push, (10, 3) [surface, simulator]", lambda: RLIntegral(1 - A, 0.01, (10, 3), horizon=60.0),
-     lambda o, x: o.push(x)),  # fmt: skip
-    ("RLIntegral(0.1).push, (3,) [surface, one follower]", lambda: RLIntegral(1 - A, 0.01, (3,), horizon=60.0),
-     lambda o, x: o.push(x)),  # fmt: skip
-    ("CaputoDerivative(0.9).push, (3,) [leader]", lambda: CaputoDerivative(A, 0.01, (3,), horizon=60.0), lambda o, x: o.push(x)),
-    ("GLStepper(0.9).step, (10, 3)", lambda: GLStepper(A, 0.01, np.zeros((10, 3)), horizon=60.0), lambda o, x: o.step(x)),
-    ("RLIntegral(0.9, full).step, (10, 3), steps 1-2000", lambda: RLIntegral(A, 0.01, (10, 3), memory="full"),
-     lambda o, x: o.step(x, x)),  # fmt: skip
+    (
+        "RLIntegral(0.9).step, (10,) [m_hat law]",
+        lambda: RLIntegral(A, 0.01, (10,), horizon=60.0),
+        lambda o, x: o.step(x, x),
+    ),
+    (
+        "RLIntegral(0.9).step, (10, 3) [a (n, 3) law]",
+        lambda: RLIntegral(A, 0.01, (10, 3), horizon=60.0),
+        lambda o, x: o.step(x, x),
+    ),
+    (
+        "RLIntegral(0.9).step, (10, 3, 9) [NN weights]",
+        lambda: RLIntegral(A, 0.01, (10, 3, 9), horizon=60.0),
+        lambda o, x: o.step(x, x),
+    ),
+    (
+        "RLIntegral(0.1).push, (10, 3) [surface, simulator]",
+        lambda: RLIntegral(1 - A, 0.01, (10, 3), horizon=60.0),
+        lambda o, x: o.push(x),
+    ),
+    (
+        "RLIntegral(0.1).push, (3,) [surface, one follower]",
+        lambda: RLIntegral(1 - A, 0.01, (3,), horizon=60.0),
+        lambda o, x: o.push(x),
+    ),
+    (
+        "CaputoDerivative(0.9).push, (3,) [leader]",
+        lambda: CaputoDerivative(A, 0.01, (3,), horizon=60.0),
+        lambda o, x: o.push(x),
+    ),
+    (
+        "GLStepper(0.9).step, (10, 3)",
+        lambda: GLStepper(A, 0.01, np.zeros((10, 3)), horizon=60.0),
+        lambda o, x: o.step(x),
+    ),
+    (
+        "RLIntegral(0.9, full).step, (10, 3), steps 1-2000",
+        lambda: RLIntegral(A, 0.01, (10, 3), memory="full"),
+        lambda o, x: o.step(x, x),
+    ),
 ]
 
 
@@ -201,8 +229,10 @@ def main() -> int:
     soe = {r.n: r.us_per_step for r in rows if r.memory == "soe"}
     full = {r.n: r.us_per_step for r in rows if r.memory == "full"}
     n_hi = max(checkpoints)
-    print(f"\nsoe cost ratio N={n_hi:.0e} / N=1e3: {soe[n_hi] / soe[1000]:.2f} (target <= 1.5); "
-          f"full ratio: {full[n_hi] / full[1000]:.1f}")
+    print(
+        f"\nsoe cost ratio N={n_hi:.0e} / N=1e3: {soe[n_hi] / soe[1000]:.2f} (target <= 1.5); "
+        f"full ratio: {full[n_hi] / full[1000]:.1f}"
+    )
 
     T = 60.0 if args.quick else 600.0
     h2 = 0.01

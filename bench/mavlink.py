@@ -84,14 +84,16 @@ def _scenario(plant: str):
 
 def serve(args) -> int:
     """Run one emulator process (called by the benchmark itself)."""
-    from sitl.emulator import Emulator, EmulatorConfig
-    from sitl.plants import make_plant
+    from fomuav_link.sitl.emulator import Emulator, EmulatorConfig
+    from fomuav_link.sitl.plants import make_plant
 
     sc = _scenario(args.plant)
     lo, hi = (int(p) for p in args.ids.split("-"))
     ids = tuple(range(lo, hi + 1))
     plant = NullPlant(sc, ids) if args.plant == "null" else make_plant("python", sc, ids)
-    cfg = EmulatorConfig(scenario=sc, vehicle_ids=ids, log_dir=Path(args.log_dir), base_port=args.port, steps=args.steps)
+    cfg = EmulatorConfig(
+        scenario=sc, vehicle_ids=ids, log_dir=Path(args.log_dir), base_port=args.port, steps=args.steps
+    )
     emu = Emulator(cfg, plant)
     if args.profile:
         import cProfile
@@ -116,8 +118,22 @@ def run_case(case: str, plant: str, steps: int, profile: str = "") -> dict:
     procs = []
     with tempfile.TemporaryDirectory() as tmp:
         for lo, hi in groups:
-            cmd = [sys.executable, __file__, "serve", "--ids", f"{lo}-{hi}", "--port", str(base), "--steps", str(steps),
-                   "--plant", plant, "--log-dir", tmp, *(["--profile", profile] if profile else [])]
+            cmd = [
+                sys.executable,
+                __file__,
+                "serve",
+                "--ids",
+                f"{lo}-{hi}",
+                "--port",
+                str(base),
+                "--steps",
+                str(steps),
+                "--plant",
+                plant,
+                "--log-dir",
+                tmp,
+                *(["--profile", profile] if profile else []),
+            ]
             procs.append(subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL))
         eps = [MavlinkEndpoint(255, 190, remotes=[("127.0.0.1", base + i)]).open() for i in range(n)]
         try:
@@ -177,8 +193,10 @@ def _drive(eps: list[MavlinkEndpoint], steps: int) -> np.ndarray:
                         if r.msg_id == codec.MSG_LOCAL_POSITION_NED and r.msg.time_boot_ms == want:
                             pending.discard(i)
                             if k < steps:
-                                eps[i].send_hot(codec.MSG_SET_POSITION_TARGET_LOCAL_NED,
-                                                (want, i + 1, 1, 1, 3647, 0, 0, 0, 0, 0, 0, 0.0, 0.0, fz, 0, 0))
+                                eps[i].send_hot(
+                                    codec.MSG_SET_POSITION_TARGET_LOCAL_NED,
+                                    (want, i + 1, 1, 1, 3647, 0, 0, 0, 0, 0, 0, 0.0, 0.0, fz, 0, 0),
+                                )
         times[k] = time.perf_counter()
     return times
 
@@ -206,8 +224,11 @@ def main(argv=None) -> int:
         for case in args.cases.split(","):
             r = run_case(case, plant, args.steps)
             rows.append(r)
-            print(f"| {case} | {plant} | {r['steps_per_s']:.0f} | {r['ms_per_step']:.2f} | {r['p95_ms']:.2f} | "
-                  f"{r['steps_per_s'] * 0.01:.1f} |", flush=True)
+            print(
+                f"| {case} | {plant} | {r['steps_per_s']:.0f} | {r['ms_per_step']:.2f} | {r['p95_ms']:.2f} | "
+                f"{r['steps_per_s'] * 0.01:.1f} |",
+                flush=True,
+            )
     print(f"\n{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the end")
     return 0
 

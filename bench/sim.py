@@ -36,7 +36,11 @@ def chain_scenario(nf: int, duration: float, dt: float = 0.01):
     d["clock"]["plant_substeps"] = 1
     d["name"] = f"chain{nf}"
     d["followers"] = [
-        {"id": i, "x0": [-6.0 + 12.0 * i / max(1, nf - 1), 3.0 - 6.0 * i / max(1, nf - 1), 1.0], "vehicle": d["followers"][0]["vehicle"]}
+        {
+            "id": i,
+            "x0": [-6.0 + 12.0 * i / max(1, nf - 1), 3.0 - 6.0 * i / max(1, nf - 1), 1.0],
+            "vehicle": d["followers"][0]["vehicle"],
+        }
         for i in range(nf)
     ]
     la, lb = nf, nf + 1
@@ -98,8 +102,12 @@ def main() -> None:
         print(buf.getvalue())
         return
     q = 0.25 if args.quick else 1.0
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, {time.strftime('%Y-%m-%d')}")
-    print("| case | followers | dt (ms) | plant substeps | memory | simulated (s) | wall (s) | real-time factor | us/step | status |")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, {time.strftime('%Y-%m-%d')}"
+    )
+    print(
+        "| case | followers | dt (ms) | plant substeps | memory | simulated (s) | wall (s) | real-time factor | us/step | status |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     run_row("Example 2, 1 kHz", example2(60.0 * q, 0.001, 1, "soe"))
     run_row("Example 2, 1 kHz, full memory", example2(10.0 * q, 0.001, 1, "full"))

@@ -164,9 +164,20 @@ class Follower:
             default :data:`SIGNALS_EVERY`).
     """
 
-    def __init__(self, scenario: Scenario, uav: int, bus, link: VehicleLink, out_dir: Path, *,
-                 hold_lost: bool = False, start_timeout: float = 30.0, step_timeout: float = 30.0,
-                 signals_every: int = SIGNALS_EVERY, rt_wait: float = 0.5):
+    def __init__(
+        self,
+        scenario: Scenario,
+        uav: int,
+        bus,
+        link: VehicleLink,
+        out_dir: Path,
+        *,
+        hold_lost: bool = False,
+        start_timeout: float = 30.0,
+        step_timeout: float = 30.0,
+        signals_every: int = SIGNALS_EVERY,
+        rt_wait: float = 0.5,
+    ):
         self.sc = scenario
         self.uav = int(uav)
         self.bus = bus
@@ -183,10 +194,15 @@ class Follower:
     def _record_arrays(self, steps: int) -> dict[str, np.ndarray]:
         K1 = steps + 1
         return {
-            "k": np.arange(K1), "x": np.full((K1, 3), np.nan), "v": np.full((K1, 3), np.nan),
-            "e": np.full((K1, 3), np.nan), "ev": np.full((K1, 3), np.nan),
-            "s": np.full((steps, 3), np.nan), "nn": np.full((steps, 3), np.nan),
-            "u_c": np.full((steps, 3), np.nan), "m_hat": np.full(steps, np.nan),
+            "k": np.arange(K1),
+            "x": np.full((K1, 3), np.nan),
+            "v": np.full((K1, 3), np.nan),
+            "e": np.full((K1, 3), np.nan),
+            "ev": np.full((K1, 3), np.nan),
+            "s": np.full((steps, 3), np.nan),
+            "nn": np.full((steps, 3), np.nan),
+            "u_c": np.full((steps, 3), np.nan),
+            "m_hat": np.full(steps, np.nan),
             "step_wall": np.full(K1, np.nan),
         }
 
@@ -225,8 +241,10 @@ class Follower:
             deadline = time.monotonic() + self.start_timeout
             while not receivers <= alive:
                 if time.monotonic() > deadline:
-                    raise ProcessLost(f"follower {uav}: receivers {sorted(receivers - alive)} not alive "
-                                      f"after {self.start_timeout:.0f} s")
+                    raise ProcessLost(
+                        f"follower {uav}: receivers {sorted(receivers - alive)} not alive "
+                        f"after {self.start_timeout:.0f} s"
+                    )
                 time.sleep(0.01)
             self._log(f"receivers {sorted(receivers)} alive")
             self.link.arm(self.start_timeout)
@@ -280,8 +298,10 @@ class Follower:
                 frames = self.link.setpoint_frames(k, u)
                 if self.signals_every and k % self.signals_every == 0:
                     frames += self.link.signal_frames(
-                        k, {"s": out.s[0], "e": e[0], "ev": ev[0], "nn": out.nn[0], "u_c": u},
-                        {"m_hat": float(out.m_hat[0])})
+                        k,
+                        {"s": out.s[0], "e": e[0], "ev": ev[0], "nn": out.nn[0], "u_c": u},
+                        {"m_hat": float(out.m_hat[0])},
+                    )
                 self.link.send(frames)
                 rec["s"][k], rec["nn"][k], rec["u_c"][k], rec["m_hat"][k] = out.s[0], out.nn[0], u, out.m_hat[0]
                 st.compute_s += time.monotonic() - t2
@@ -329,4 +349,3 @@ class Follower:
         np.savez(tmp, **rec, stats_json=np.array(json.dumps(asdict(self.stats))))
         tmp.replace(path)
         return path
-

@@ -28,12 +28,24 @@ __all__ = ["add_arguments", "main"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_process_arguments(parser, "follower")
-    parser.add_argument("--signals-every", type=int, default=SIGNALS_EVERY,
-                        help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never "
-                             f"(default {SIGNALS_EVERY}; every step is in controller_<i>.npz)")
-    parser.add_argument("--profile", default=None, help="write a cProfile of the run to this file; {id} is replaced by the id (benchmarks)")
-    parser.add_argument("--step-timeout", type=float, default=30.0,
-                        help="wall s a lockstep wait may take before the process gives up (default 30)")
+    parser.add_argument(
+        "--signals-every",
+        type=int,
+        default=SIGNALS_EVERY,
+        help="send s, e, ev, nn, u_c, m_hat to the vehicle (its .tlog) every N steps; 0 never "
+        f"(default {SIGNALS_EVERY}; every step is in controller_<i>.npz)",
+    )
+    parser.add_argument(
+        "--profile",
+        default=None,
+        help="write a cProfile of the run to this file; {id} is replaced by the id (benchmarks)",
+    )
+    parser.add_argument(
+        "--step-timeout",
+        type=float,
+        default=30.0,
+        help="wall s a lockstep wait may take before the process gives up (default 30)",
+    )
 
 
 def main(args) -> int:
@@ -41,22 +53,40 @@ def main(args) -> int:
     if not args.no_sched_batch:
         set_batch_scheduling()
     sc, out = load_process_scenario(args)
-    from fomuav_link.network import Topology  # noqa: PLC0415
+    from fomuav_link.network import Topology
 
     if args.id not in sc.follower_ids:
-        raise ConfigError(f"--id: {args.id} is not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})")
+        raise ConfigError(
+            f"--id: {args.id} is not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})"
+        )
     veh = sc.vehicle_of(args.id)
     key = bytes.fromhex(sc.sitl.signing_key) if sc.sitl.signing_key else None
-    link = VehicleLink(args.id, (sc.sitl.host, sc.sitl.base_port + args.id), sc.clock.dt, sc.controller.setpoint,
-                       veh.m_u, sc.model.g, veh.max_thrust, signing_key=key)
+    link = VehicleLink(
+        args.id,
+        (sc.sitl.host, sc.sitl.base_port + args.id),
+        sc.clock.dt,
+        sc.controller.setpoint,
+        veh.m_u,
+        sc.model.g,
+        veh.max_thrust,
+        signing_key=key,
+    )
     topo = Topology.from_scenario(sc)
     try:
         with open_uav_bus(sc, topo, args.id, args.zenoh_config, args.lease_ms) as bus:
-            follower = Follower(sc, args.id, bus, link, out, hold_lost=sc.run.on_process_loss == "continue",
-                                start_timeout=sc.run.start_timeout, step_timeout=args.step_timeout,
-                                signals_every=args.signals_every)
+            follower = Follower(
+                sc,
+                args.id,
+                bus,
+                link,
+                out,
+                hold_lost=sc.run.on_process_loss == "continue",
+                start_timeout=sc.run.start_timeout,
+                step_timeout=args.step_timeout,
+                signals_every=args.signals_every,
+            )
             if args.profile:
-                import cProfile  # noqa: PLC0415
+                import cProfile
 
                 prof = cProfile.Profile()
                 try:
@@ -68,7 +98,10 @@ def main(args) -> int:
     except StopRequested as exc:
         print(f"fomuav controller {args.id}: stopped by {exc}", file=sys.stderr)
         return 130
-    print(f"fomuav controller {args.id}: {stats.status} at step {stats.steps_done}; "
-          f"wait vehicle {stats.wait_vehicle_s:.2f} s, neighbours {stats.wait_neighbours_s:.2f} s, "
-          f"compute {stats.compute_s:.2f} s; callback errors {stats.callback_errors} {stats.message}", flush=True)
+    print(
+        f"fomuav controller {args.id}: {stats.status} at step {stats.steps_done}; "
+        f"wait vehicle {stats.wait_vehicle_s:.2f} s, neighbours {stats.wait_neighbours_s:.2f} s, "
+        f"compute {stats.compute_s:.2f} s; callback errors {stats.callback_errors} {stats.message}",
+        flush=True,
+    )
     return 0 if stats.status == "completed" else (130 if stats.status == "interrupted" else 1)

@@ -62,7 +62,7 @@ class LeaderProcess:
         self.stats = LeaderStats(uav=self.uav)
 
     def run(self) -> LeaderStats:
-        from fomuav_link.sim import make_leaders  # noqa: PLC0415 - the simulator's own construction
+        from fomuav_link.sim import make_leaders
 
         sc, st = self.sc, self.stats
         dt, steps = sc.clock.dt, sc.clock.steps
@@ -83,8 +83,10 @@ class LeaderProcess:
             deadline = time.monotonic() + self.start_timeout
             while not receivers <= alive:
                 if time.monotonic() > deadline:
-                    raise ProcessLost(f"leader {self.uav}: receivers {sorted(receivers - alive)} not alive "
-                                      f"after {self.start_timeout:.0f} s")
+                    raise ProcessLost(
+                        f"leader {self.uav}: receivers {sorted(receivers - alive)} not alive "
+                        f"after {self.start_timeout:.0f} s"
+                    )
                 time.sleep(0.01)
             st.status = "running"
             t0 = time.monotonic()

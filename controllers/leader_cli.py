@@ -28,8 +28,12 @@ __all__ = ["add_arguments", "main"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_process_arguments(parser, "leader")
-    parser.add_argument("--linger", type=float, default=0.5,
-                        help="s to keep the session open after the last batch so it reaches everyone (default 0.5)")
+    parser.add_argument(
+        "--linger",
+        type=float,
+        default=0.5,
+        help="s to keep the session open after the last batch so it reaches everyone (default 0.5)",
+    )
 
 
 def main(args) -> int:
@@ -37,7 +41,7 @@ def main(args) -> int:
     if not args.no_sched_batch:
         set_batch_scheduling()
     sc, out = load_process_scenario(args)
-    from fomuav_link.network import Topology  # noqa: PLC0415
+    from fomuav_link.network import Topology
 
     if args.id not in sc.leader_ids:
         raise ConfigError(f"--id: {args.id} is not a leader of scenario {sc.name} (leaders {list(sc.leader_ids)})")
@@ -50,6 +54,9 @@ def main(args) -> int:
     except StopRequested as exc:
         print(f"fomuav leader {args.id}: stopped by {exc}", file=sys.stderr)
         return 130
-    print(f"fomuav leader {args.id}: {stats.status} at step {stats.steps_done}, {stats.messages} messages, "
-          f"{stats.wall_s:.2f} s {stats.message}", flush=True)
+    print(
+        f"fomuav leader {args.id}: {stats.status} at step {stats.steps_done}, {stats.messages} messages, "
+        f"{stats.wall_s:.2f} s {stats.message}",
+        flush=True,
+    )
     return 0 if stats.status == "completed" else (130 if stats.status == "interrupted" else 1)

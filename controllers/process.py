@@ -60,13 +60,21 @@ def set_batch_scheduling() -> bool:
 def add_process_arguments(parser: argparse.ArgumentParser, role: str) -> None:
     """``--id``, ``--scenario``, ``--out``, ``--zenoh-config``, ``--lease-ms``."""
     parser.add_argument("--id", type=int, required=True, help=f"global id of the {role} (0-based, as in the scenario)")
-    parser.add_argument("--scenario", default=None,
-                        help="scenario TOML file or built-in name (default: example2); use the run's resolved file")
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        help="scenario TOML file or built-in name (default: example2); use the run's resolved file",
+    )
     parser.add_argument("--out", default=".", help="directory for this process's signal log (default: .)")
-    parser.add_argument("--zenoh-config", default=None,
-                        help="zenoh JSON5 config file; its settings win over scenario.zenoh")
-    parser.add_argument("--lease-ms", type=int, default=3000,
-                        help="zenoh link lease, ms: a frozen peer is declared gone after it (default 3000)")
+    parser.add_argument(
+        "--zenoh-config", default=None, help="zenoh JSON5 config file; its settings win over scenario.zenoh"
+    )
+    parser.add_argument(
+        "--lease-ms",
+        type=int,
+        default=3000,
+        help="zenoh link lease, ms: a frozen peer is declared gone after it (default 3000)",
+    )
     parser.add_argument("--no-sched-batch", action="store_true", help="do not ask for SCHED_BATCH scheduling")
 
 

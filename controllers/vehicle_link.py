@@ -61,6 +61,7 @@ MSG_STATUSTEXT = 253
 #: what a controller reads while stepping: its telemetry and the vehicle's notices (failsafe)
 _STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, MSG_STATUSTEXT))
 
+
 def encode_debug_vect(seq: int, sysid: int, compid: int, name: bytes, time_usec: int, x, y, z) -> bytes:
     """DEBUG_VECT frame (``name`` up to 10 bytes; x, y, z rounded to float32)."""
     return codec.encode_debug_vect(seq, sysid, compid, name, time_usec, x, y, z)
@@ -104,8 +105,17 @@ class VehicleLink:
         signing_key: 32-byte MAVLink 2 signing key or None.
     """
 
-    def __init__(self, uav: int, address: tuple[str, int], dt: float, setpoint: str, m_u: float, g: float,
-                 max_thrust: float, signing_key: bytes | None = None):
+    def __init__(
+        self,
+        uav: int,
+        address: tuple[str, int],
+        dt: float,
+        setpoint: str,
+        m_u: float,
+        g: float,
+        max_thrust: float,
+        signing_key: bytes | None = None,
+    ):
         if setpoint not in wire.SETPOINT_KINDS:
             raise ValueError(f"controller.setpoint: must be one of {wire.SETPOINT_KINDS}, got {setpoint!r}")
         self.uav = int(uav)
@@ -115,8 +125,9 @@ class VehicleLink:
         self.kind = setpoint
         self.m_u, self.g, self.max_thrust = float(m_u), float(g), float(max_thrust)
         # bind the wildcard address: the vehicle may be on another host (or network namespace)
-        self.ep = MavlinkEndpoint(CONTROLLER_SYSID, CONTROLLER_COMPID, bind=("0.0.0.0", 0), remotes=[self.address],
-                                  signing_key=signing_key)
+        self.ep = MavlinkEndpoint(
+            CONTROLLER_SYSID, CONTROLLER_COMPID, bind=("0.0.0.0", 0), remotes=[self.address], signing_key=signing_key
+        )
         self.stats = LinkStats()
         self.statustext: list[str] = []
         self._fast = signing_key is None
@@ -157,8 +168,9 @@ class VehicleLink:
                     self._note(r)
                     if r.name == "HEARTBEAT" and r.sysid == self.target:
                         return
-        raise TransportError(f"vehicle {self.uav} at udp {self.address[0]}:{self.address[1]}: "
-                             f"no HEARTBEAT within {timeout:.0f} s")
+        raise TransportError(
+            f"vehicle {self.uav} at udp {self.address[0]}:{self.address[1]}: no HEARTBEAT within {timeout:.0f} s"
+        )
 
     def arm(self, timeout: float) -> None:
         """COMMAND_LONG arm, repeated every 0.5 s until COMMAND_ACK (accepted) comes back."""
@@ -204,7 +216,8 @@ class VehicleLink:
                         # lockstep broken: the vehicle stepped without our setpoint (its failsafe)
                         raise TransportError(
                             f"vehicle {self.uav} moved on to {m.time_boot_ms} ms while this controller is at step {k} "
-                            f"({want} ms): it stepped without our setpoint (failsafe after its setpoint timeout?)")
+                            f"({want} ms): it stepped without our setpoint (failsafe after its setpoint timeout?)"
+                        )
                     else:
                         self.stats.stale += 1
                 else:
@@ -230,15 +243,32 @@ class VehicleLink:
         ep = self.ep
         if self.kind == "attitude":
             q, thrust = wire.force_to_attitude(u_c, self.max_thrust)
-            msg = ep.mav.set_attitude_target_encode(ms, self.target, 1, TYPE_MASK_ATTITUDE, [float(c) for c in q],
-                                                    0.0, 0.0, 0.0, thrust)
+            msg = ep.mav.set_attitude_target_encode(
+                ms, self.target, 1, TYPE_MASK_ATTITUDE, [float(c) for c in q], 0.0, 0.0, 0.0, thrust
+            )
             return ep.pack(msg)
         if self.kind == "force":
             a, mask = u_c, TYPE_MASK_FORCE
         else:
             a, mask = wire.force_to_acceleration(u_c, self.m_u, self.g), TYPE_MASK_ACCELERATION
-        values = (ms, self.target, 1, MAV_FRAME_LOCAL_NED, mask, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                  float(a[0]), float(a[1]), -float(a[2]), 0.0, 0.0)
+        values = (
+            ms,
+            self.target,
+            1,
+            MAV_FRAME_LOCAL_NED,
+            mask,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            float(a[0]),
+            float(a[1]),
+            -float(a[2]),
+            0.0,
+            0.0,
+        )
         return ep.pack_hot(codec.MSG_SET_POSITION_TARGET_LOCAL_NED, values)
 
     def signal_frames(self, k: int, signals: dict[str, np.ndarray], scalars: dict[str, float]) -> bytes:
@@ -250,14 +280,26 @@ class VehicleLink:
         out = []
         for name, vec in signals.items():
             if self._fast:
-                out.append(encode_debug_vect(ep.seq, ep.system_id, ep.component_id, name.encode(), usec,
-                                             float(vec[0]), float(vec[1]), float(vec[2])))
+                out.append(
+                    encode_debug_vect(
+                        ep.seq,
+                        ep.system_id,
+                        ep.component_id,
+                        name.encode(),
+                        usec,
+                        float(vec[0]),
+                        float(vec[1]),
+                        float(vec[2]),
+                    )
+                )
                 ep.seq = (ep.seq + 1) & 0xFF
             else:
                 out.append(ep.pack(ep.mav.debug_vect_encode(name.encode(), usec, *map(float, vec))))
         for name, val in scalars.items():
             if self._fast:
-                out.append(encode_named_value_float(ep.seq, ep.system_id, ep.component_id, name.encode(), ms, float(val)))
+                out.append(
+                    encode_named_value_float(ep.seq, ep.system_id, ep.component_id, name.encode(), ms, float(val))
+                )
                 ep.seq = (ep.seq + 1) & 0xFF
             else:
                 out.append(ep.pack(ep.mav.named_value_float_encode(ms, name.encode(), float(val))))

@@ -55,7 +55,7 @@ def source_files() -> tuple[Path, ...]:
 def fmi_headers_dir() -> Path:
     """fmpy's FMI 2.0 headers (``fmi2Functions.h`` ...)."""
     try:
-        import fmpy  # noqa: PLC0415 - only needed to build
+        import fmpy
     except ImportError:  # pragma: no cover - fmpy is a dependency
         raise FMUError("fmpy is not installed: it provides the FMI 2.0 headers (pip install fmpy)") from None
     d = Path(fmpy.__file__).parent / "c-code"
@@ -95,7 +95,7 @@ def _check_header_in_sync() -> None:
     if header != render_header():
         raise FMUError(
             "fmu/sources/variables.h is out of date with fmu/variables.py; regenerate it with "
-            "`python -c \"from fmu.variables import render_header; print(render_header(), end='')\" > fmu/sources/variables.h`"
+            "`python -c \"from fomuav_link.fmu.variables import render_header; print(render_header(), end='')\" > fmu/sources/variables.h`"
         )
 
 

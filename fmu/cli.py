@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _info(path: Path) -> int:
-    import fmpy  # noqa: PLC0415
+    import fmpy
 
     if not path.is_file():
         raise ConfigError(f"path: no such FMU: {path}")
@@ -62,7 +62,7 @@ def _info(path: Path) -> int:
 
 
 def _validate(path: Path) -> int:
-    from fmpy.validation import validate_fmu  # noqa: PLC0415
+    from fmpy.validation import validate_fmu
 
     if not path.is_file():
         raise ConfigError(f"path: no such FMU: {path}")
@@ -74,9 +74,9 @@ def _validate(path: Path) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .build import build_fmu, cached_fmu  # noqa: PLC0415
-    from .mapping import render_mapping, variant_mapping  # noqa: PLC0415
-    from .plant import sidecar_mapping_path  # noqa: PLC0415
+    from .build import build_fmu, cached_fmu
+    from .mapping import render_mapping, variant_mapping
+    from .plant import sidecar_mapping_path
 
     cmd = getattr(args, "fmu_command", None)
     if cmd == "build":

@@ -64,7 +64,9 @@ def resolve_mapping(mapping: Mapping[str, object] | str | Path | None) -> dict[s
     if isinstance(mapping, (str, Path)):
         return load_mapping(mapping)
     if not isinstance(mapping, Mapping):
-        raise ConfigError(f"mapping: must be a dict our_name -> fmu_name or a TOML file path, got {type(mapping).__name__}")
+        raise ConfigError(
+            f"mapping: must be a dict our_name -> fmu_name or a TOML file path, got {type(mapping).__name__}"
+        )
     out: dict[str, str] = {}
     for ours, theirs in mapping.items():
         if ours not in OUR_NAMES:

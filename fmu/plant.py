@@ -34,7 +34,7 @@ from fomuav_link.errors import ConfigError, FMUError, FMUVariableError, Numerica
 from fomuav_link.model.plant import PlantOutput, check_command
 from fomuav_link.scenario import AxisSignal, Scenario
 
-from .mapping import OPTIONAL_OUTPUTS, REQUIRED, resolve_mapping
+from .mapping import OPTIONAL_OUTPUTS, resolve_mapping
 from .variables import AXES, MAX_PAYLOAD, MAX_TERMS, VARIABLES
 
 __all__ = ["FMUPlant", "vehicle_params", "sidecar_mapping_path"]
@@ -50,7 +50,9 @@ def _signal_params(prefix: str, signal: AxisSignal, where: str) -> dict[str, Any
     out: dict[str, Any] = {}
     for ax, terms in zip(AXES, signal.axes()):
         if len(terms) > MAX_TERMS:
-            raise ConfigError(f"{where}.{ax}: the FMU takes at most {MAX_TERMS} sinusoid terms per axis, got {len(terms)}")
+            raise ConfigError(
+                f"{where}.{ax}: the FMU takes at most {MAX_TERMS} sinusoid terms per axis, got {len(terms)}"
+            )
         out[f"n_{prefix}_{ax}"] = len(terms)
         for i, term in enumerate(terms, start=1):
             p = f"{prefix}_{ax}_{i}"
@@ -130,7 +132,9 @@ class _Resolved:
                 problems.append(f"{ours!r} -> {theirs!r}: has type {var.type}, expected {want}")
                 return None
             if var.causality not in causality:
-                problems.append(f"{ours!r} -> {theirs!r}: has causality {var.causality}, expected {'/'.join(sorted(causality))}")
+                problems.append(
+                    f"{ours!r} -> {theirs!r}: has causality {var.causality}, expected {'/'.join(sorted(causality))}"
+                )
                 return None
             return _Port(ours, theirs, var.valueReference)
 
@@ -208,11 +212,11 @@ class FMUPlant:
         self.close()
 
     def _open(self) -> None:
-        import fmpy  # noqa: PLC0415 - fmpy is slow to import
-        from fmpy.fmi2 import FMU2Slave  # noqa: PLC0415
+        import fmpy
+        from fmpy.fmi2 import FMU2Slave
 
         if self.path is None:
-            from .build import cached_fmu  # noqa: PLC0415
+            from .build import cached_fmu
 
             self.path = cached_fmu("fractional")
         if not self.path.is_file():
@@ -225,8 +229,10 @@ class FMUPlant:
         except Exception as exc:  # fmpy raises bare exceptions for bad zips/xml
             raise FMUError(f"cannot read the model description of {self.path}: {exc}") from None
         if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise FMUError(f"{self.path}: need an FMI 2.0 co-simulation FMU, got FMI {md.fmiVersion} "
-                           f"{'with' if md.coSimulation else 'without'} co-simulation")
+            raise FMUError(
+                f"{self.path}: need an FMI 2.0 co-simulation FMU, got FMI {md.fmiVersion} "
+                f"{'with' if md.coSimulation else 'without'} co-simulation"
+            )
         self._resolved = _Resolved(md, self.mapping, sorted(self._params[0]))
         self._unzip = tempfile.mkdtemp(prefix="fomuav-fmu-")
         try:
@@ -243,7 +249,9 @@ class FMUPlant:
                     slave.instantiate(callbacks=self._callbacks, loggingOn=False)
                 except Exception as exc:
                     slave.freeLibrary()
-                    raise FMUError(f"cannot instantiate {self.path} for vehicle {vid}: {exc}{self._last_log()}") from None
+                    raise FMUError(
+                        f"cannot instantiate {self.path} for vehicle {vid}: {exc}{self._last_log()}"
+                    ) from None
                 self._slaves.append(slave)
         except BaseException:
             self.close()
@@ -253,9 +261,9 @@ class FMUPlant:
         self._prepare_io()
 
     def _make_callbacks(self):
-        from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE  # noqa: PLC0415
+        from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-        def logger(env, name, status, category, message):  # noqa: ARG001 - FMI signature
+        def logger(env, name, status, category, message):
             text = message.decode("utf-8", "replace") if message else ""
             who = name.decode("utf-8", "replace") if name else "?"
             self._log.append(f"[{who}] {text}")
@@ -275,12 +283,12 @@ class FMUPlant:
         assert self._resolved is not None
         if all(p is not None for p in self._resolved.optional.values()):
             return None
-        from fomuav_link.model.plant import PlantParams  # noqa: PLC0415
+        from fomuav_link.model.plant import PlantParams
 
         return PlantParams.from_scenario(self.scenario, self.vehicle_ids)
 
     def _prepare_io(self) -> None:
-        from fmpy.fmi2 import fmi2Boolean, fmi2Real, fmi2ValueReference  # noqa: PLC0415
+        from fmpy.fmi2 import fmi2Boolean, fmi2Real, fmi2ValueReference
 
         r = self._resolved
         assert r is not None
@@ -347,7 +355,9 @@ class FMUPlant:
         if ints:
             self._call("fmi2SetInteger (parameters)", vid, slave.setInteger, [v for v, _ in ints], [x for _, x in ints])
         if bools:
-            self._call("fmi2SetBoolean (parameters)", vid, slave.setBoolean, [v for v, _ in bools], [x for _, x in bools])
+            self._call(
+                "fmi2SetBoolean (parameters)", vid, slave.setBoolean, [v for v, _ in bools], [x for _, x in bools]
+            )
         self._call("fmi2SetReal (inputs)", vid, slave.setReal, [p.vr for p in r.inputs], [0.0, 0.0, 0.0])
         self._call("fmi2ExitInitializationMode", vid, slave.exitInitializationMode)
 
@@ -369,11 +379,20 @@ class FMUPlant:
         view = np.ctypeslib.as_array(self._out_val)
         bools = np.zeros((n, 3), dtype=bool)
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
-            self._call("fmi2GetReal", vid, slave.fmi2GetReal, slave.component, self._out_vr, len(self._out_vr), self._out_val)
+            self._call(
+                "fmi2GetReal", vid, slave.fmi2GetReal, slave.component, self._out_vr, len(self._out_vr), self._out_val
+            )
             vals[i] = view
             if self._bool_cols:
-                self._call("fmi2GetBoolean", vid, slave.fmi2GetBoolean, slave.component, self._bout_vr,
-                           len(self._bout_vr), self._bout_val)  # fmt: skip
+                self._call(
+                    "fmi2GetBoolean",
+                    vid,
+                    slave.fmi2GetBoolean,
+                    slave.component,
+                    self._bout_vr,
+                    len(self._bout_vr),
+                    self._bout_val,
+                )
                 for j, col in enumerate(self._bool_cols):
                     bools[i, col] = bool(self._bout_val[j])
         t = k * self.dt
@@ -381,8 +400,9 @@ class FMUPlant:
         fb = self._fallback
         m_true = vals[:, self._m_col].copy() if self._m_col is not None else fb.payload.total_mass(t)
         if k == 0:  # the contract: no force applied yet
-            return PlantOutput(k=0, t=t, x=x, v=v, m_true=m_true, u_applied=np.zeros((n, 3)),
-                               saturated=np.zeros((n, 3), dtype=bool))  # fmt: skip
+            return PlantOutput(
+                k=0, t=t, x=x, v=v, m_true=m_true, u_applied=np.zeros((n, 3)), saturated=np.zeros((n, 3), dtype=bool)
+            )
         if fb is None:
             u = vals[:, self._u_cols].copy()
             return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=bools)
@@ -405,7 +425,9 @@ class FMUPlant:
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
             self._in_val[0], self._in_val[1], self._in_val[2] = u[i, 0], u[i, 1], u[i, 2]
             self._call("fmi2SetReal (u_c)", vid, slave.fmi2SetReal, slave.component, self._in_vr, 3, self._in_val)
-            self._call(f"fmi2DoStep(t={t_c!r}, dt={self.dt!r})", vid, slave.fmi2DoStep, slave.component, t_c, self.dt, 1)
+            self._call(
+                f"fmi2DoStep(t={t_c!r}, dt={self.dt!r})", vid, slave.fmi2DoStep, slave.component, t_c, self.dt, 1
+            )
         out = self._read(k + 1, u)
         if not (np.all(np.isfinite(out.x)) and np.all(np.isfinite(out.v))):
             raise NumericalError(f"FMU plant state non-finite at step {k + 1}")

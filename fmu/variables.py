@@ -101,7 +101,9 @@ def _table() -> tuple[Var, ...]:
     for i in range(1, MAX_PAYLOAD + 1):
         add(f"payload_t_{i}", "Real", "parameter", f"payload breakpoint {i}: start time", "s", 0.0, 0.0)
         add(f"payload_mass_{i}", "Real", "parameter", f"payload breakpoint {i}: target mass", "kg", 0.0, 0.0)
-        add(f"payload_ramp_{i}", "Real", "parameter", f"payload breakpoint {i}: ramp duration (0 = step)", "s", 0.0, 0.0)
+        add(
+            f"payload_ramp_{i}", "Real", "parameter", f"payload breakpoint {i}: ramp duration (0 = step)", "s", 0.0, 0.0
+        )
     # bias f(t) and disturbance d(t): sums of amp * fn(omega t + phase) per axis
     for sig, what in (("bias", "actuator bias f(t)"), ("dist", "disturbance d(t)")):
         for ax in AXES:
@@ -111,10 +113,24 @@ def _table() -> tuple[Var, ...]:
                 add(f"{p}_amp", "Real", "parameter", f"{what} term {i}, {ax} axis: amplitude", "N", 0.0)
                 add(f"{p}_omega", "Real", "parameter", f"{what} term {i}, {ax} axis: angular frequency", "rad/s", 0.0)
                 add(f"{p}_phase", "Real", "parameter", f"{what} term {i}, {ax} axis: phase", "rad", 0.0)
-                add(f"{p}_cos", "Boolean", "parameter", f"{what} term {i}, {ax} axis: cos (true) or sin (false)", None, False)
+                add(
+                    f"{p}_cos",
+                    "Boolean",
+                    "parameter",
+                    f"{what} term {i}, {ax} axis: cos (true) or sin (false)",
+                    None,
+                    False,
+                )
     # numerics
     add("h", "Real", "parameter", "internal plant step; a communication step is a whole number of h", "s", 0.001, 0.0)
-    add("memory_soe", "Boolean", "parameter", "fractional memory: sum of exponentials (true) or full (false)", None, True)
+    add(
+        "memory_soe",
+        "Boolean",
+        "parameter",
+        "fractional memory: sum of exponentials (true) or full (false)",
+        None,
+        True,
+    )
     add("soe_tol", "Real", "parameter", "relative kernel tolerance of the sum of exponentials", "1", 1e-10, 0.0)
     add("soe_horizon", "Real", "parameter", "time span the SOE table covers (0: stopTime or 3600 s)", "s", 0.0, 0.0)
     return tuple(out)
@@ -147,13 +163,23 @@ class Variant:
 
 
 _INTEGER_RENAMES = {
-    "u_c_x": "F_north", "u_c_y": "F_east", "u_c_z": "F_up",
-    "x": "pos_north", "y": "pos_east", "z": "pos_up",
-    "vx": "vel_north", "vy": "vel_east", "vz": "vel_up",
+    "u_c_x": "F_north",
+    "u_c_y": "F_east",
+    "u_c_z": "F_up",
+    "x": "pos_north",
+    "y": "pos_east",
+    "z": "pos_up",
+    "vx": "vel_north",
+    "vy": "vel_east",
+    "vz": "vel_up",
     "m_true": "mass",
-    "u_x": "F_applied_north", "u_y": "F_applied_east", "u_z": "F_applied_up",
-    "saturated_x": "clip_north", "saturated_y": "clip_east", "saturated_z": "clip_up",
-}  # fmt: skip
+    "u_x": "F_applied_north",
+    "u_y": "F_applied_east",
+    "u_z": "F_applied_up",
+    "saturated_x": "clip_north",
+    "saturated_y": "clip_east",
+    "saturated_z": "clip_up",
+}
 
 VARIANTS: dict[str, Variant] = {
     "fractional": Variant(
@@ -196,7 +222,7 @@ def render_header() -> str:
         lines.append(f"#define {v.c_name} {v.vr}")
     lines.append("")
     lines.append("/* start values, indexed by value reference (outputs: 0) */")
-    for t, c_type in (("Real", "double"), ("Integer", "int"), ("Boolean", "int")):
+    for t, _c_type in (("Real", "double"), ("Integer", "int"), ("Boolean", "int")):
         starts = [_c_value(v.start) for v in VARIABLES if v.type == t]
         lines.append(f"#define {t.upper()}_STARTS {{{', '.join(starts)}}}")
     lines += ["", "#endif", ""]
@@ -233,7 +259,7 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
         f'  description="{escape(variant.description)}"',
         '  generationTool="fomuav-link fmu/build.py"',
         '  variableNamingConvention="flat"',
-        f'  numberOfEventIndicators="0">',
+        '  numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{variant.model_identifier}"',
         '    canHandleVariableCommunicationStepSize="false"',
         '    canInterpolateInputs="false"',
@@ -248,11 +274,19 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
         "  </CoSimulation>",
         "  <UnitDefinitions>",
     ]
-    base = {"s": 's="1"', "N": 'kg="1" m="1" s="-2"', "kg": 'kg="1"', "m": 'm="1"', "m/s2": 'm="1" s="-2"',
-            "rad": 'rad="1"', "rad/s": 'rad="1" s="-1"', "1": ""}  # fmt: skip
+    base = {
+        "s": 's="1"',
+        "N": 'kg="1" m="1" s="-2"',
+        "kg": 'kg="1"',
+        "m": 'm="1"',
+        "m/s2": 'm="1" s="-2"',
+        "rad": 'rad="1"',
+        "rad/s": 'rad="1" s="-1"',
+        "1": "",
+    }
     base["m/s"] = 'm="1" s="-1"'
     for u in sorted({variant.unit_of(u) for u in UNITS}):
-        if u in base and base[u]:
+        if base.get(u):
             lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {base[u]}/></Unit>')
         else:
             lines.append(f'    <Unit name="{escape(u)}"/>')
@@ -269,14 +303,21 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
     index_of: dict[str, int] = {}
     for idx, (v, name) in enumerate(exposed, start=1):
         index_of[v.name] = idx
-        attrs = [f'name="{escape(name)}"', f'valueReference="{v.vr}"', f'description="{escape(v.description)}"',
-                 f'causality="{v.causality}"']  # fmt: skip
+        attrs = [
+            f'name="{escape(name)}"',
+            f'valueReference="{v.vr}"',
+            f'description="{escape(v.description)}"',
+            f'causality="{v.causality}"',
+        ]
         if v.causality == "parameter":
             attrs += ['variability="fixed"', 'initial="exact"']
         elif v.causality == "input":
             attrs.append('variability="continuous"' if v.type == "Real" else 'variability="discrete"')
         else:  # output
-            attrs += ['variability="continuous"' if v.type == "Real" else 'variability="discrete"', 'initial="calculated"']
+            attrs += [
+                'variability="continuous"' if v.type == "Real" else 'variability="discrete"',
+                'initial="calculated"',
+            ]
         inner = []
         if v.unit is not None:
             inner.append(f'unit="{escape(variant.unit_of(v.unit))}"')

@@ -26,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .report import write_compare_report, write_run_directory  # noqa: PLC0415
-    from .sim import simulate  # noqa: PLC0415
+    from .report import write_compare_report, write_run_directory
+    from .sim import simulate
 
     base = resolve_scenario(args)
     out = args.out or default_out("compare", base)

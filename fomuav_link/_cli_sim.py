@@ -28,7 +28,9 @@ __all__ = ["add_arguments", "main", "add_scenario_arguments", "resolve_scenario"
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """The scenario and override flags shared by ``sim`` and ``compare``."""
-    parser.add_argument("scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)")
+    parser.add_argument(
+        "scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)"
+    )
     parser.add_argument("--duration", type=float, help="simulated time, s")
     parser.add_argument("--dt", type=float, help="control step, s")
     parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
@@ -94,9 +96,11 @@ def open_plant(spec: str, scenario: Scenario):
         raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
     path = spec[4:] or None
     try:
-        from fmu.plant import FMUPlant  # noqa: PLC0415 - optional, the core never imports fmu
+        from fomuav_link.fmu.plant import FMUPlant
     except ImportError as exc:
-        raise ConfigError(f"--plant fmu: the FMU plant (fmu.plant.FMUPlant) is not available in this build: {exc}") from None
+        raise ConfigError(
+            f"--plant fmu: the FMU plant (fmu.plant.FMUPlant) is not available in this build: {exc}"
+        ) from None
     plant = FMUPlant(path, scenario)  # path None: the project's plant FMU, built on first use
     try:
         yield plant
@@ -107,8 +111,8 @@ def open_plant(spec: str, scenario: Scenario):
 
 
 def main(args: argparse.Namespace) -> int:
-    from .report import write_run_directory  # noqa: PLC0415 - matplotlib only when running
-    from .sim import simulate  # noqa: PLC0415
+    from .report import write_run_directory
+    from .sim import simulate
 
     scenario = resolve_scenario(args, controller=args.controller)
     out = args.out or default_out("sim", scenario, f"-{scenario.controller.kind}")

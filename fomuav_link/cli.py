@@ -20,11 +20,11 @@ from .errors import ConfigError, FomuavError
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("fomuav_link._cli_sim", "run the in-process reference simulator"),
     "compare": ("fomuav_link._cli_compare", "run every controller on one scenario and tabulate"),
-    "sitl": ("sitl.cli", "run SITL vehicles that speak MAVLink 2"),
-    "fmu": ("fmu.cli", "build or inspect the plant FMU"),
-    "controller": ("controllers.follower_cli", "run one follower controller process"),
-    "leader": ("controllers.leader_cli", "run one leader process"),
-    "run": ("controllers.run_cli", "run the distributed co-simulation (main job)"),
+    "sitl": ("fomuav_link.sitl.cli", "run SITL vehicles that speak MAVLink 2"),
+    "fmu": ("fomuav_link.fmu.cli", "build or inspect the plant FMU"),
+    "controller": ("fomuav_link.controllers.follower_cli", "run one follower controller process"),
+    "leader": ("fomuav_link.controllers.leader_cli", "run one leader process"),
+    "run": ("fomuav_link.launch.run_cli", "run the distributed co-simulation (main job)"),
 }
 
 
@@ -53,7 +53,7 @@ def _load(module_name: str):
         return importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
         if exc.name == module_name:
-            raise SystemExit(f"fomuav: subcommand module {module_name} is not available in this build")
+            raise SystemExit(f"fomuav: subcommand module {module_name} is not available in this build") from None
         raise
 
 

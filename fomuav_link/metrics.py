@@ -67,14 +67,18 @@ class Metrics:
         metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i / g_i3| (what the vertical loop identifies)")
     )
     payload_error_m_steady: float = field(metadata=_m("kg", "mean |m_hat_i - m_i| over the steady window"))
-    payload_error_m_over_g3_steady: float = field(metadata=_m("kg", "mean |m_hat_i - m_i / g_i3| over the steady window"))
+    payload_error_m_over_g3_steady: float = field(
+        metadata=_m("kg", "mean |m_hat_i - m_i / g_i3| over the steady window")
+    )
     sliding_residual_steady: float = field(metadata=_m("m", "sqrt(mean over t >= T/2 and i of ||s_i(t)||^2)"))
     chattering_commanded: float = field(
         metadata=_m("N/s", "total variation of u_c per second: sum_k sum_axes |u_c(k+1) - u_c(k)| / T, mean over i")
     )
     chattering_applied: float = field(metadata=_m("N/s", "the same for the applied force"))
     saturation_share: float = field(metadata=_m("1", "share of (step, follower) with at least one axis saturated"))
-    saturation_share_vertical: float = field(metadata=_m("1", "share of (step, follower) with the vertical axis saturated"))
+    saturation_share_vertical: float = field(
+        metadata=_m("1", "share of (step, follower) with the vertical axis saturated")
+    )
 
     def to_dict(self) -> dict:
         """Plain dict; NaN becomes None."""

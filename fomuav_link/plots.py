@@ -80,7 +80,7 @@ def plot_trajectories(result: RunResult, path: str | Path, instants: int = 4) ->
     for i, fid in enumerate(result.scenario.follower_ids):
         ax.plot(result.x[:, i, 0], result.x[:, i, 1], lw=1.0, label=f"F{fid}" if i < 12 else None)
         ax.plot(result.x[0, i, 0], result.x[0, i, 1], "o", ms=3, color="k")
-    for j, lid in enumerate(result.scenario.leader_ids):
+    for j, _lid in enumerate(result.scenario.leader_ids):
         ax.plot(result.x_leaders[:, j, 0], result.x_leaders[:, j, 1], "--", lw=1.0, color="0.4")
     ks = np.unique(np.linspace(0, result.steps, instants).round().astype(int))
     for n, k in enumerate(ks):
@@ -185,9 +185,15 @@ def plot_topology(scenario: Scenario, path: str | Path) -> Path:
             "",
             xy=b,
             xytext=a,
-            arrowprops={"arrowstyle": "-|>", "color": "tab:red" if link.sender in scenario.leader_ids else "0.3",
-                        "shrinkA": 11, "shrinkB": 11, "connectionstyle": "arc3,rad=0.12", "lw": 1.0},
-        )  # fmt: skip
+            arrowprops={
+                "arrowstyle": "-|>",
+                "color": "tab:red" if link.sender in scenario.leader_ids else "0.3",
+                "shrinkA": 11,
+                "shrinkB": 11,
+                "connectionstyle": "arc3,rad=0.12",
+                "lw": 1.0,
+            },
+        )
     for vid, (px, py) in pos.items():
         leader = vid in scenario.leader_ids
         ax.plot(px, py, "s" if leader else "o", ms=18, color="tab:red" if leader else "tab:blue", alpha=0.85)

@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 
 from .metrics import Metrics, compute_metrics, definitions_markdown, markdown_cell, metric_definitions
-from .plots import PLOT_FILES, write_plots
+from .plots import write_plots
 from .results import RunResult
 from .scenario import dump_scenario_toml
 
@@ -74,7 +74,7 @@ def run_report_markdown(result: RunResult, metrics: Metrics, plots: list[str] | 
         lines.append(f"| `{name}` | {_fmt(values[name])} | {unit} | {markdown_cell(definition)} |")
     lines += [
         "",
-        f"Threshold eps = 0.1 m; steady window t >= T/2. Variants: `ftag` = corrected law (SPEC section 3), "
+        "Threshold eps = 0.1 m; steady window t >= T/2. Variants: `ftag` = corrected law (SPEC section 3), "
         "`published` = the article's equations as printed, `baseline` = ftag without mass adaptation and NN.",
     ]
     if plots:
@@ -179,7 +179,13 @@ def compare_markdown(scenario_name: str, metrics: dict[str, Metrics], notes: lis
     ]
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
-    lines += ["", "## All metrics", "", "| metric | " + " | ".join(f"`{k}`" for k in m) + " |", "|---|" + "---|" * len(m)]
+    lines += [
+        "",
+        "## All metrics",
+        "",
+        "| metric | " + " | ".join(f"`{k}`" for k in m) + " |",
+        "|---|" + "---|" * len(m),
+    ]
     for name, _unit, _d in metric_definitions():
         lines.append(f"| `{name}` | " + " | ".join(_fmt(v[name]) for v in m.values()) + " |")
     lines += ["", "## Metric definitions", "", definitions_markdown()]
@@ -190,7 +196,7 @@ def write_compare_report(
     scenario_name: str, metrics: dict[str, Metrics], directory: str | Path, notes: list[str] | None = None
 ) -> Path:
     """Write ``compare.md`` and ``compare.json`` into ``directory``; returns the Markdown path."""
-    import json  # noqa: PLC0415
+    import json
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)

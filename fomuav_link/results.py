@@ -39,7 +39,7 @@ from .scenario import Scenario, dump_scenario_toml, parse_scenario
 __all__ = ["RunStatus", "RunResult", "SERIES_STATES", "SERIES_CONTROLS"]
 
 
-class RunStatus(str, enum.Enum):
+class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" for old logs
     """Why a run ended."""
 
     COMPLETED = "completed"
@@ -138,9 +138,33 @@ class RunResult:
         k1, nf = self.x.shape[:2]
         nl = self.x_leaders.shape[1]
         cols = [
-            "k", "t", "vehicle", "leader", "x", "y", "z", "vx", "vy", "vz", "ex", "ey", "ez", "e_norm",
-            "hull_distance", "m_true", "m_hat", "sx", "sy", "sz", "ucx", "ucy", "ucz", "ux", "uy", "uz",
-        ]  # fmt: skip
+            "k",
+            "t",
+            "vehicle",
+            "leader",
+            "x",
+            "y",
+            "z",
+            "vx",
+            "vy",
+            "vz",
+            "ex",
+            "ey",
+            "ez",
+            "e_norm",
+            "hull_distance",
+            "m_true",
+            "m_hat",
+            "sx",
+            "sy",
+            "sz",
+            "ucx",
+            "ucy",
+            "ucz",
+            "ux",
+            "uy",
+            "uz",
+        ]
         nan3 = np.full((1, nf, 3), np.nan)
         nan1 = np.full((1, nf), np.nan)
         ctrl = lambda a, pad: np.concatenate((a, pad), axis=0)  # noqa: E731 - controls have K rows
@@ -151,12 +175,19 @@ class RunResult:
                 np.broadcast_to(self.t[:, None, None], (k1, nf, 1)),
                 np.broadcast_to(np.array(self.scenario.follower_ids, float)[None, :, None], (k1, nf, 1)),
                 np.zeros((k1, nf, 1)),
-                self.x, self.v, self.e, self.e_norm[..., None], self.hull_distance[..., None],
-                self.m_true[..., None], ctrl(self.m_hat, nan1)[..., None], ctrl(self.s, nan3),
-                ctrl(self.u_c, nan3), ctrl(self.u_applied, nan3),
+                self.x,
+                self.v,
+                self.e,
+                self.e_norm[..., None],
+                self.hull_distance[..., None],
+                self.m_true[..., None],
+                ctrl(self.m_hat, nan1)[..., None],
+                ctrl(self.s, nan3),
+                ctrl(self.u_c, nan3),
+                ctrl(self.u_applied, nan3),
             ],
             axis=-1,
-        )  # fmt: skip
+        )
         lead = np.full((k1, nl, len(cols)), np.nan)
         lead[..., 0] = ks[:, None]
         lead[..., 1] = self.t[:, None]
@@ -170,14 +201,16 @@ class RunResult:
         return path
 
     @classmethod
-    def load(cls, directory: str | Path) -> "RunResult":
+    def load(cls, directory: str | Path) -> RunResult:
         """Read a result written by :meth:`save`."""
         path = Path(directory) / "timeseries.npz"
         if not path.exists():
             raise ConfigError(f"directory: no timeseries.npz in {directory}")
         with np.load(path, allow_pickle=False) as z:
             scenario = parse_scenario(tomllib.loads(str(z["scenario_toml"])))
-            kwargs = {f.name: z[f.name] for f in fields(cls) if f.name in z.files and f.name not in ("status", "message")}
+            kwargs = {
+                f.name: z[f.name] for f in fields(cls) if f.name in z.files and f.name not in ("status", "message")
+            }
             return cls(
                 scenario=scenario,
                 status=RunStatus(str(z["status"])),

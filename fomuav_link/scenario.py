@@ -25,7 +25,7 @@ import dataclasses
 import math
 import tomllib
 import typing
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
@@ -101,8 +101,12 @@ class ClockSpec:
 
     def _check(self, path: str) -> None:
         _require(math.isfinite(self.dt) and self.dt > 0, f"{path}.dt", f"must be a finite number > 0, got {self.dt}")
-        _require(self.plant_substeps >= 1, f"{path}.plant_substeps", f"must be an integer >= 1, got {self.plant_substeps}")
-        _require(math.isfinite(self.duration) and self.duration > 0, f"{path}.duration", f"must be > 0, got {self.duration}")
+        _require(
+            self.plant_substeps >= 1, f"{path}.plant_substeps", f"must be an integer >= 1, got {self.plant_substeps}"
+        )
+        _require(
+            math.isfinite(self.duration) and self.duration > 0, f"{path}.duration", f"must be > 0, got {self.duration}"
+        )
         ratio = self.duration / self.dt
         _require(
             abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio),
@@ -324,7 +328,9 @@ class ControllerSpec:
         for name in ("lambda1", "lambda2", "k1", "k2", "gamma_m", "gamma_w", "m_hat0", "phi"):
             _require(getattr(self, name) > 0, f"{path}.{name}", f"must be > 0, got {getattr(self, name)}")
         _require(0 < self.rho < 1, f"{path}.rho", f"must lie in (0, 1), got {self.rho}")
-        _require(0 < self.m_min < self.m_max, f"{path}.m_min", f"need 0 < m_min < m_max, got {self.m_min}, {self.m_max}")
+        _require(
+            0 < self.m_min < self.m_max, f"{path}.m_min", f"need 0 < m_min < m_max, got {self.m_min}, {self.m_max}"
+        )
         _require(
             self.m_min <= self.m_hat0 <= self.m_max,
             f"{path}.m_hat0",
@@ -650,7 +656,7 @@ def scenario_to_dict(sc: Scenario) -> dict:
 
 def dump_scenario_toml(sc: Scenario) -> str:
     """The resolved scenario as TOML text."""
-    import tomli_w  # noqa: PLC0415 - only needed when writing
+    import tomli_w
 
     return tomli_w.dumps(scenario_to_dict(sc))
 

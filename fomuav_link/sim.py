@@ -166,7 +166,10 @@ def simulate(
             x_rec[k], v_rec[k], m_true[k] = x, v, out.m_true
             last = k
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))) or np.max(np.abs(x)) > DIVERGENCE_LIMIT:
-                status, message = RunStatus.DIVERGED, f"state left |x| <= {DIVERGENCE_LIMIT:g} m or became non-finite at t = {k * dt:.3f} s"
+                status, message = (
+                    RunStatus.DIVERGED,
+                    f"state left |x| <= {DIVERGENCE_LIMIT:g} m or became non-finite at t = {k * dt:.3f} s",
+                )
                 break
             if wire == "mavlink":
                 x, v = telemetry_roundtrip(x, v)
@@ -204,7 +207,7 @@ def simulate(
     n_ctrl = n_states - 1
     # leaders and errors at the diverged state may be missing: fill leaders from their trajectory
     if status is not RunStatus.COMPLETED and not np.all(np.isfinite(xl_rec[last])):
-        from .control.leaders import trajectory_position  # noqa: PLC0415
+        from .control.leaders import trajectory_position
 
         xl_rec[last] = [trajectory_position(ld.trajectory, last * dt) for ld in scenario.leaders]
     sl = slice(0, n_states)

@@ -34,12 +34,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     who.add_argument("--ids", help="host these vehicles: '0-11', '0,2,5' or 'all' (every follower)")
     parser.add_argument("--scenario", default=None, help="scenario TOML file or built-in name (default example2)")
     parser.add_argument("--host", default=None, help="address to bind (default scenario.sitl.host)")
-    parser.add_argument("--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)")
+    parser.add_argument(
+        "--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)"
+    )
     parser.add_argument("--clock", choices=("lockstep", "realtime"), default=None, help="default scenario.clock.mode")
-    parser.add_argument("--plant", default="python", help="'python' (default), 'fmu' (the project's plant FMU) or 'fmu:PATH' (any FMU with the plant's ports)")
-    parser.add_argument("--log-dir", default="sitl_logs", help="where .tlog, .npz and summaries go (default ./sitl_logs)")
-    parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (default scenario.sitl.signing_key)")
-    parser.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT", help="also send telemetry here unprompted (repeatable)")
+    parser.add_argument(
+        "--plant",
+        default="python",
+        help="'python' (default), 'fmu' (the project's plant FMU) or 'fmu:PATH' (any FMU with the plant's ports)",
+    )
+    parser.add_argument(
+        "--log-dir", default="sitl_logs", help="where .tlog, .npz and summaries go (default ./sitl_logs)"
+    )
+    parser.add_argument(
+        "--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (default scenario.sitl.signing_key)"
+    )
+    parser.add_argument(
+        "--out",
+        action="append",
+        default=[],
+        metavar="udp:HOST:PORT",
+        help="also send telemetry here unprompted (repeatable)",
+    )
     parser.add_argument("--steps", type=int, default=None, help="control steps to run (default scenario duration / dt)")
 
 
@@ -112,10 +128,14 @@ def main(args: argparse.Namespace) -> int:
     plant = make_plant(plant_spec, cfg.scenario, cfg.vehicle_ids)
     emu = Emulator(cfg, plant)
     ports = ", ".join(f"{cfg.host}:{cfg.base_port + i}" for i in cfg.vehicle_ids)
-    print(f"fomuav sitl: vehicles {list(cfg.vehicle_ids)} on udp {ports}, clock {cfg.clock}, {cfg.steps} steps", file=sys.stderr, flush=True)
+    print(
+        f"fomuav sitl: vehicles {list(cfg.vehicle_ids)} on udp {ports}, clock {cfg.clock}, {cfg.steps} steps",
+        file=sys.stderr,
+        flush=True,
+    )
     prof_path = os.environ.get("FOMUAV_SITL_PROFILE")  # benchmarks: cProfile of the emulator
     if prof_path:
-        import cProfile  # noqa: PLC0415
+        import cProfile
 
         prof = cProfile.Profile()
         try:
@@ -124,7 +144,11 @@ def main(args: argparse.Namespace) -> int:
             prof.dump_stats(prof_path.format(pid=os.getpid()))
     else:
         result = emu.run()
-    print(f"fomuav sitl: {result.status.value} after {result.steps_done} steps; logs in {cfg.log_dir}", file=sys.stderr, flush=True)
+    print(
+        f"fomuav sitl: {result.status.value} after {result.steps_done} steps; logs in {cfg.log_dir}",
+        file=sys.stderr,
+        flush=True,
+    )
     if result.status is ExitStatus.DIVERGED:
         print(f"fomuav sitl: failed: {result.message}", file=sys.stderr)
         return 1

@@ -81,7 +81,9 @@ class EmulatorConfig:
             raise ConfigError(f"steps: must be >= 1, got {self.steps}")
         dt_ms = self.scenario.clock.dt * 1000.0
         if self.clock == "lockstep" and abs(dt_ms - round(dt_ms)) > 1e-9 * max(1.0, dt_ms):
-            raise ConfigError(f"clock.dt: lockstep needs a whole number of milliseconds (time_boot_ms), got {self.scenario.clock.dt} s")
+            raise ConfigError(
+                f"clock.dt: lockstep needs a whole number of milliseconds (time_boot_ms), got {self.scenario.clock.dt} s"
+            )
         for vid in self.vehicle_ids:
             self.scenario.follower(vid)
             if not 0 < self.base_port + vid < 65536:
@@ -146,10 +148,12 @@ class Emulator:
             self.links.append(VehicleLink(params, ep))
         # lockstep: simulated time stands still while a vehicle waits, so the failsafe needs a
         # wall-clock timeout, longer than setpoint_timeout (a loaded machine stalls processes)
-        self.timeouts = np.array([
-            sc.sitl.lockstep_timeout if self.lockstep else sc.vehicle_of(vid).setpoint_timeout
-            for vid in config.vehicle_ids
-        ])
+        self.timeouts = np.array(
+            [
+                sc.sitl.lockstep_timeout if self.lockstep else sc.vehicle_of(vid).setpoint_timeout
+                for vid in config.vehicle_ids
+            ]
+        )
         self.recorder = Recorder(len(self.links), config.steps, self.dt)
 
     # ----------------------------------------------------------------- clocks

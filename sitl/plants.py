@@ -34,7 +34,7 @@ def make_plant(spec: str, scenario: Scenario, vehicle_ids: Sequence[int]):
     if kind == "python":
         return FractionalPlant.from_scenario(scenario, list(vehicle_ids))
     try:
-        module = importlib.import_module("fmu.plant")
+        module = importlib.import_module("fomuav_link.fmu.plant")
         fmu_plant = module.FMUPlant
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"--plant {spec}: the FMU plant driver fmu.plant.FMUPlant is not available ({exc})") from None

@@ -329,7 +329,9 @@ class VehicleLink:
             )
         if mid == tm.MSG_AUTOPILOT_VERSION:
             zeros8 = [0] * 8
-            return mav.autopilot_version_encode(_CAPABILITIES, 0x00010000, 0, 0, 0, zeros8, zeros8, zeros8, 0, 0, self.p.system_id)
+            return mav.autopilot_version_encode(
+                _CAPABILITIES, 0x00010000, 0, 0, 0, zeros8, zeros8, zeros8, 0, 0, self.p.system_id
+            )
         return None
 
     def housekeeping(self, now: float) -> None:

@@ -5,7 +5,7 @@ derivation of the corrected signs.
 """
 
 from .adaptation import FractionalAdaptiveLaw
-from .base import CONTROLLER_KINDS, ControlOutput, Controller, make_controller
+from .base import CONTROLLER_KINDS, Controller, ControlOutput, make_controller
 from .baseline import BASELINE
 from .ftag import FTAG
 from .law import AdaptiveSlidingMode, LawVariant

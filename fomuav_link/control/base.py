@@ -70,7 +70,7 @@ class Controller(Protocol):
         """Restore a state from get_state (bit-identical continuation)."""
 
 
-def make_controller(scenario: "Scenario", n: int, variant: Any | None = None) -> Controller:
+def make_controller(scenario: Scenario, n: int, variant: Any | None = None) -> Controller:
     """The controller named by ``scenario.controller.kind`` for ``n`` followers.
 
     Uses the scenario's gains, ``model.alpha``, ``model.g``, ``clock.dt`` and the fractional
@@ -78,10 +78,10 @@ def make_controller(scenario: "Scenario", n: int, variant: Any | None = None) ->
     ``variant`` (a :class:`~fomuav_link.control.law.LawVariant`) replaces the named kind, for
     studies that switch single terms or signs (``bench/ablation.py``).
     """
-    from .baseline import BASELINE  # noqa: PLC0415 - the laws import this module
-    from .ftag import FTAG  # noqa: PLC0415
-    from .law import AdaptiveSlidingMode  # noqa: PLC0415
-    from .published import PUBLISHED  # noqa: PLC0415
+    from .baseline import BASELINE
+    from .ftag import FTAG
+    from .law import AdaptiveSlidingMode
+    from .published import PUBLISHED
 
     if not isinstance(n, int) or n < 1:
         raise ConfigError(f"n: the number of followers must be an integer >= 1, got {n!r}")

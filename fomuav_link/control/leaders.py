@@ -103,4 +103,6 @@ class Leader:
     def set_state(self, state: dict) -> None:
         self._deriv.set_state(state["deriv"])
         last = state["last"]
-        self._last = None if last is None else LeaderState(k=int(last[0]), x=np.array(last[1]), v_alpha=np.array(last[2]))
+        self._last = (
+            None if last is None else LeaderState(k=int(last[0]), x=np.array(last[1]), v_alpha=np.array(last[2]))
+        )

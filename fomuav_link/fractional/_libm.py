@@ -25,7 +25,7 @@ import ctypes
 import ctypes.util
 import functools
 import math
-from typing import Callable
+from collections.abc import Callable
 
 __all__ = ["tgamma", "tgamma_source"]
 

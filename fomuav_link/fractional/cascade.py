@@ -57,8 +57,16 @@ class RLCascade:
         tol, horizon: SOE table parameters (as RLIntegral).
     """
 
-    def __init__(self, order: float, dt: float, y0: object, z0: object, memory: object = "soe", tol: float = 1e-10,
-                 horizon: float = 3600.0):  # fmt: skip
+    def __init__(
+        self,
+        order: float,
+        dt: float,
+        y0: object,
+        z0: object,
+        memory: object = "soe",
+        tol: float = 1e-10,
+        horizon: float = 3600.0,
+    ):
         self.order = check_order(order, "order", upper_inclusive=True)
         self.dt = check_dt(dt)
         self.y0 = check_sample(y0, np.shape(y0), "y0")
@@ -228,7 +236,7 @@ class RLCascade:
 
     def integral_states(self) -> tuple[dict, dict]:
         """The states of ``Iy`` and ``Iz`` in ``RLIntegral.get_state()`` format (copies)."""
-        sh, P1 = self.shape, self._P1
+        sh = self.shape
         hists: list = [None, None]
         if self._hist is not None:
             h = self._hist.get_state()

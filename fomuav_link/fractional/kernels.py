@@ -171,9 +171,7 @@ def _phi_series(z: np.ndarray, coef: list[float]) -> np.ndarray:
 
 def _phi(z: np.ndarray, coef: list[float], closed) -> np.ndarray:
     z = np.asarray(z, dtype=float)
-    out = [
-        float(_phi_series(np.array(v), coef)) if v < _PHI_SERIES_BELOW else closed(float(v)) for v in np.ravel(z)
-    ]
+    out = [float(_phi_series(np.array(v), coef)) if v < _PHI_SERIES_BELOW else closed(float(v)) for v in np.ravel(z)]
     return np.array(out).reshape(z.shape)
 
 

@@ -49,8 +49,8 @@ over a longer buffer; the values are those above.)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Union
 
 import numpy as np
 
@@ -94,7 +94,7 @@ class ShortMemory:
         return max(1, int(round(self.window_s / dt)))
 
 
-MemorySpec = Union[str, ShortMemory]
+MemorySpec = str | ShortMemory
 """``"full"``, ``"soe"`` or a :class:`ShortMemory`."""
 
 

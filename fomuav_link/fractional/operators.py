@@ -91,7 +91,9 @@ def _near_count(memory, n_near: int, dt: float) -> int:
     return memory.steps(dt) if isinstance(memory, ShortMemory) else n_near
 
 
-def make_rl_history(kind: str, order: float, dt: float, shape: tuple, memory, tol: float, horizon: float) -> tuple[History, np.ndarray]:
+def make_rl_history(
+    kind: str, order: float, dt: float, shape: tuple, memory, tol: float, horizon: float
+) -> tuple[History, np.ndarray]:
     """History backend of an RL-type convolution of order ``order`` in (0, 1).
 
     ``kind``: ``"trapezoid"`` (2 channels: interval start and end values,
@@ -197,7 +199,9 @@ class RLIntegral(_Online):
     The exact update equations are in the module docstring.
     """
 
-    def __init__(self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0):
+    def __init__(
+        self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0
+    ):
         self.order = check_order(order, "order", upper_inclusive=True)
         self.dt = check_dt(dt)
         self.shape = check_shape(shape)
@@ -265,7 +269,9 @@ class CaputoDerivative(_Online):
     first sample), units of y per s**a, shape ``shape``.
     """
 
-    def __init__(self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0):
+    def __init__(
+        self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0
+    ):
         self.order = check_order(order, "order", upper_inclusive=False)
         self.dt = check_dt(dt)
         self.shape = check_shape(shape)

@@ -164,7 +164,7 @@ def gl_history_weights(beta: float, k: np.ndarray) -> np.ndarray:
         out[small] = table[k[small].astype(np.int64)]
     big = ~small
     if np.any(big):
-        from scipy import special  # noqa: PLC0415 - 0.2 s to import; only the GL tables need it
+        from scipy import special
 
         kb = k[big]
         c2 = (beta - 1.0) * (beta - 2.0) / 2.0
@@ -183,9 +183,7 @@ def _check(beta: float, dt: float, horizon: float, tol: float, n_near: int) -> N
     if isinstance(n_near, bool) or not isinstance(n_near, int) or n_near < 1:
         raise ConfigError(f"n_near must be an integer >= 1, got {n_near!r}")
     if not (isinstance(horizon, (int, float)) and math.isfinite(horizon) and horizon > n_near * dt):
-        raise ConfigError(
-            f"horizon must be a finite float > n_near*dt = {n_near * dt!r} s, got {horizon!r}"
-        )
+        raise ConfigError(f"horizon must be a finite float > n_near*dt = {n_near * dt!r} s, got {horizon!r}")
 
 
 def _grid(beta: float, dt: float, horizon: float, tol: float, n_near: int, rho_exp: float):
@@ -196,9 +194,7 @@ def _grid(beta: float, dt: float, horizon: float, tol: float, n_near: int, rho_e
     L0 = math.log(2.0 / eps)  # (4)
     hx0 = math.pi * math.pi / L0  # (5)
     delta = (1.0 - beta) * hx0 / (2.0 * math.pi) if rho_exp == beta - 1.0 else hx0 / (2.0 * math.pi)
-    hx = 2.0 * math.pi * (math.pi / 2.0 - delta) / math.log(
-        1.0 + 2.0 * math.pow(math.sin(delta), rho_exp) / eps
-    )  # (7)
+    hx = 2.0 * math.pi * (math.pi / 2.0 - delta) / math.log(1.0 + 2.0 * math.pow(math.sin(delta), rho_exp) / eps)  # (7)
     Lh = math.log(2.0 * hx / (eps * tgamma(1.0 - beta)))  # (8)
     sigma_hi = Lh + (1.0 - beta) * math.log(2.0 * Lh)  # (9)
     x_hi = math.log(sigma_hi / t_min)  # (10)
@@ -248,7 +244,7 @@ def build_soe(beta: float, dt: float, horizon: float, tol: float = 1e-10, n_near
         ConfigError: an argument outside its range (the message names it).
     """
     _check(beta, dt, horizon, tol, n_near)
-    c, eps, hx, x_c, x_l, w_l = _grid(beta, dt, horizon, tol, n_near, beta - 1.0)
+    c, _eps, hx, x_c, x_l, w_l = _grid(beta, dt, horizon, tol, n_near, beta - 1.0)
     s_l = [math.exp(x) for x in x_l]  # (15)
     mu = [1.0 / math.expm1((1.0 - beta + k) * hx) for k in range(4)]  # (17)
     r_sml, r_big, v_sml, v_big = _gauss2(*mu)
@@ -281,7 +277,7 @@ def build_soe_gl(beta: float, dt: float, horizon: float, tol: float = 1e-10, n_n
     """
     _check(beta, dt, horizon, tol, n_near)
     n_h = horizon / dt
-    c, eps, hx, x_c, x_l, w_l = _grid(beta, 1.0, n_h, tol, n_near, -1.0)
+    c, _eps, hx, x_c, x_l, w_l = _grid(beta, 1.0, n_h, tol, n_near, -1.0)
 
     def rho(y: float) -> float:
         return 1.0 if y < 1e-300 else math.pow(y / math.expm1(y), beta)

@@ -37,7 +37,7 @@ raises ConfigError naming ``f``.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -140,7 +140,9 @@ class GLStepper(_Stepper):
         tol, horizon: SOE table parameters.
     """
 
-    def __init__(self, order: float, dt: float, y0: object, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0):
+    def __init__(
+        self, order: float, dt: float, y0: object, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0
+    ):
         self.order = check_order(order, "order", upper_inclusive=False)
         self.dt = check_dt(dt)
         self.y0 = check_sample(y0, np.shape(y0), "y0")
@@ -179,7 +181,16 @@ class PIStepper(_Stepper):
         tol, horizon: SOE table parameters (one table of order a serves both).
     """
 
-    def __init__(self, order: float, dt: float, y0: object, f: Callable, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0):
+    def __init__(
+        self,
+        order: float,
+        dt: float,
+        y0: object,
+        f: Callable,
+        memory: object = "soe",
+        tol: float = 1e-10,
+        horizon: float = 3600.0,
+    ):
         self.order = check_order(order, "order", upper_inclusive=False)
         self.dt = check_dt(dt)
         self.y0 = check_sample(y0, np.shape(y0), "y0")

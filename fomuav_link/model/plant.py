@@ -219,9 +219,14 @@ class FractionalPlant:
         # v = v0 + I^a[acc] and x = x0 + I^a[v]: the two RL integrals, fused (fractional.RLCascade
         # computes exactly what two RLIntegral objects stepped as in the module docstring compute)
         self._cascade = RLCascade(
-            self.params.alpha, self.h, self.params.v0, self.params.x0, memory=self.memory, tol=self.tol,
+            self.params.alpha,
+            self.h,
+            self.params.v0,
+            self.params.x0,
+            memory=self.memory,
+            tol=self.tol,
             horizon=self.horizon,
-        )  # fmt: skip
+        )
 
     @property
     def n(self) -> int:
@@ -270,7 +275,9 @@ class FractionalPlant:
         v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order
         if not _all_finite(x, v):
             rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
-            raise NumericalError(f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}")
+            raise NumericalError(
+                f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}"
+            )
         self._k = k + 1
         return PlantOutput(
             k=k + 1,

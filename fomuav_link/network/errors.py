@@ -32,7 +32,14 @@ from ..errors import ConfigError
 from .history import HistoryRing, query_time
 from .topology import Topology
 
-__all__ = ["ContainmentErrors", "containment_errors", "SlotTable", "build_slot_table", "slot_containment_errors", "slot_states"]
+__all__ = [
+    "ContainmentErrors",
+    "containment_errors",
+    "SlotTable",
+    "build_slot_table",
+    "slot_containment_errors",
+    "slot_states",
+]
 
 
 class ContainmentErrors(NamedTuple):

@@ -122,7 +122,7 @@ class _TooFlat(Exception):
 def _polytope_distance(p: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Distances (n,) from points p (n, 3) to a full-dimensional hull of v (m, 3)."""
     # scipy.spatial costs ~0.1 s to import: only 3-D hulls need it (every process imports this)
-    from scipy.spatial import ConvexHull, QhullError  # noqa: PLC0415
+    from scipy.spatial import ConvexHull, QhullError
 
     try:
         hull = ConvexHull(v)

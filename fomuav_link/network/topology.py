@@ -56,7 +56,9 @@ class Topology:
             raise TopologyError("a topology needs at least one follower and one leader")
         ids = self.follower_ids + self.leader_ids
         if len(set(ids)) != len(ids):
-            raise TopologyError(f"follower and leader ids must be distinct, got {list(self.follower_ids)}, {list(self.leader_ids)}")
+            raise TopologyError(
+                f"follower and leader ids must be distinct, got {list(self.follower_ids)}, {list(self.leader_ids)}"
+            )
         unknown = sorted(set(incoming) - set(self.follower_ids))
         if unknown:
             raise TopologyError(f"incoming: links to {unknown}, which are not followers")
@@ -69,7 +71,9 @@ class Topology:
                 self._check_link(fid, ln)
             senders = [ln.sender for ln in links]
             if len(set(senders)) != len(senders):
-                raise TopologyError(f"follower {fid}: duplicate links from {sorted(s for s in set(senders) if senders.count(s) > 1)}")
+                raise TopologyError(
+                    f"follower {fid}: duplicate links from {sorted(s for s in set(senders) if senders.count(s) > 1)}"
+                )
             self._incoming[fid] = links
         nf, nl = len(self.follower_ids), len(self.leader_ids)
         self.A = np.zeros((nf, nf))
@@ -90,7 +94,9 @@ class Topology:
         if ln.is_leader and ln.sender not in self._lpos:
             raise TopologyError(f"follower {fid}: link from {ln.sender} is marked as a leader but is not one")
         if not ln.is_leader and ln.sender not in self._fpos:
-            raise TopologyError(f"follower {fid}: link from {ln.sender}, which is neither a follower nor marked a leader")
+            raise TopologyError(
+                f"follower {fid}: link from {ln.sender}, which is neither a follower nor marked a leader"
+            )
         if not (np.isfinite(ln.weight) and ln.weight > 0):
             raise TopologyError(f"follower {fid}: link from {ln.sender} needs a finite weight > 0, got {ln.weight}")
         if not (np.isfinite(ln.delay_s) and ln.delay_s >= 0):
@@ -151,7 +157,9 @@ class Topology:
         try:
             return self._incoming[follower_id]
         except KeyError:
-            raise ConfigError(f"follower_id: {follower_id} is not a follower (followers are {list(self.follower_ids)})") from None
+            raise ConfigError(
+                f"follower_id: {follower_id} is not a follower (followers are {list(self.follower_ids)})"
+            ) from None
 
     @property
     def max_delay(self) -> float:
@@ -182,7 +190,11 @@ class Topology:
 
     def edges(self) -> list[tuple[int, int, float, float, bool]]:
         """Every link as ``(sender, receiver, weight, delay_s, is_leader)``, by receiver then sender."""
-        return [(ln.sender, fid, ln.weight, ln.delay_s, ln.is_leader) for fid in self.follower_ids for ln in self._incoming[fid]]
+        return [
+            (ln.sender, fid, ln.weight, ln.delay_s, ln.is_leader)
+            for fid in self.follower_ids
+            for ln in self._incoming[fid]
+        ]
 
     def to_dot(self, name: str = "network") -> str:
         """The graph in Graphviz DOT: leaders as boxes, followers as circles, edges sender -> receiver

@@ -210,7 +210,7 @@ class CallbackErrors:
         def guarded(*args):
             try:
                 fn(*args)
-            except Exception as exc:  # noqa: BLE001 - counted and reported, never silent
+            except Exception as exc:
                 with self._lock:
                     self.count += 1
                     if not self.first:

@@ -36,6 +36,7 @@ are pymavlink's (``msg.x``, ``msg.afz``, ``msg.get_type()``).
 
 from __future__ import annotations
 
+import binascii
 import struct
 from dataclasses import dataclass
 from functools import cached_property
@@ -99,8 +100,6 @@ MSG_DEBUG_VECT = 250
 
 
 # --------------------------------------------------------------------------- CRC
-
-import binascii
 
 # MCRF4XX is the bit-reflected CCITT CRC: reflect every byte, run binascii's CCITT (MSB first)
 # with the reflected initial value (0xFFFF again), reflect the 16-bit result.

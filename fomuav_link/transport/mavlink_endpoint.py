@@ -51,8 +51,8 @@ import socket
 import struct
 import time
 from collections import Counter
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -186,7 +186,7 @@ class MavlinkEndpoint:
 
     # ----------------------------------------------------------------- life cycle
 
-    def open(self) -> "MavlinkEndpoint":
+    def open(self) -> MavlinkEndpoint:
         """Bind the socket (non-blocking) and open the tlog."""
         if self._sock is not None:
             return self
@@ -215,7 +215,7 @@ class MavlinkEndpoint:
         if self.tlog is not None:
             self.tlog.close()
 
-    def __enter__(self) -> "MavlinkEndpoint":
+    def __enter__(self) -> MavlinkEndpoint:
         return self.open()
 
     def __exit__(self, *exc) -> None:
@@ -274,8 +274,9 @@ class MavlinkEndpoint:
         r, _, _ = select.select([self._require()], [], [], timeout)
         return bool(r)
 
-    def receive(self, max_datagrams: int = 512, now: float | None = None,
-                only: frozenset[int] | None = None) -> list[Received]:
+    def receive(
+        self, max_datagrams: int = 512, now: float | None = None, only: frozenset[int] | None = None
+    ) -> list[Received]:
         """Read every datagram waiting (at most ``max_datagrams``) and return the accepted messages.
 
         ``only``: message ids this caller reads; frames of other ids are passed over without a
@@ -299,8 +300,9 @@ class MavlinkEndpoint:
         """Count ``n`` dropped messages under ``reason`` (applications add their own reasons)."""
         self.rejected[reason] += n
 
-    def feed(self, datagram: bytes, addr: Address, now: float | None = None,
-             only: frozenset[int] | None = None) -> list[Received]:
+    def feed(
+        self, datagram: bytes, addr: Address, now: float | None = None, only: frozenset[int] | None = None
+    ) -> list[Received]:
         """Decode one datagram from ``addr`` (no socket involved): the accepted messages
         (``only``: see :meth:`receive`)."""
         frames, error = codec.split_frames(datagram)

@@ -45,7 +45,7 @@ class TlogWriter:
         self._fd: int | None = None
         self.records = 0
 
-    def open(self) -> "TlogWriter":
+    def open(self) -> TlogWriter:
         """Create the file (truncating an old one) and its parent directory."""
         if self._fd is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -81,7 +81,7 @@ class TlogWriter:
             fd, self._fd = self._fd, None
             os.close(fd)
 
-    def __enter__(self) -> "TlogWriter":
+    def __enter__(self) -> TlogWriter:
         return self.open()
 
     def __exit__(self, *exc) -> None:

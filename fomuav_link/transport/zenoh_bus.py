@@ -102,7 +102,12 @@ def encode_batch(batch: StateBatch, sent_ns: int | None = None) -> bytes:
     if rec.dtype != STATE_DTYPE:
         rec = rec.astype(STATE_DTYPE)
     head = HEADER.pack(
-        MAGIC, VERSION, FLAG_FINAL if batch.final else 0, batch.uav, rec.shape[0], 0,
+        MAGIC,
+        VERSION,
+        FLAG_FINAL if batch.final else 0,
+        batch.uav,
+        rec.shape[0],
+        0,
         time.time_ns() if sent_ns is None else sent_ns,
     )
     return head + rec.tobytes()
@@ -182,8 +187,9 @@ def _endpoint(host: str, port: int) -> str:
     return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
 
 
-def mesh_endpoints(host: str, base_port: int, uav: int, n_uav: int, senders: Iterable[int],
-                   lease_ms: int = 3000) -> ZenohEndpoints:
+def mesh_endpoints(
+    host: str, base_port: int, uav: int, n_uav: int, senders: Iterable[int], lease_ms: int = 3000
+) -> ZenohEndpoints:
     """Peer of UAV ``uav`` in the mesh: listens on ``base_port + uav``, connects to its senders
     and to the monitor at ``base_port + n_uav``."""
     connect = [_endpoint(host, base_port + int(s)) for s in sorted(set(senders)) if int(s) != uav]
@@ -209,7 +215,7 @@ def zenoh_config(ep: ZenohEndpoints, base_file: str | Path | None = None):
     """A ``zenoh.Config`` for ``ep``. With ``base_file`` (a zenoh JSON5 config file), the file's
     settings win: ``mode``, ``listen/endpoints``, ``connect/endpoints`` and the scouting, gossip
     and lease keys of ``ep`` are applied only where the file leaves zenoh's default."""
-    import zenoh  # noqa: PLC0415 - heavy import, only where sessions are made
+    import zenoh
 
     if base_file is not None:
         try:
@@ -268,8 +274,13 @@ class LatencyLog:
         if not self.samples:
             return {}
         a = np.asarray(self.samples)
-        return {"count": int(a.size), "mean": float(a.mean()), "p50": float(np.percentile(a, 50)),
-                "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+        return {
+            "count": int(a.size),
+            "mean": float(a.mean()),
+            "p50": float(np.percentile(a, 50)),
+            "p99": float(np.percentile(a, 99)),
+            "max": float(a.max()),
+        }
 
 
 class ZenohBus:
@@ -291,19 +302,21 @@ class ZenohBus:
     @classmethod
     def open(cls, run: str, endpoints: ZenohEndpoints, base_file: str | Path | None = None) -> ZenohBus:
         """Open a session for ``endpoints`` (see :func:`zenoh_config`)."""
-        import zenoh  # noqa: PLC0415
+        import zenoh
 
         _check_run(run)
         cfg = zenoh_config(endpoints, base_file)
         try:
             session = zenoh.open(cfg)
         except Exception as exc:
-            raise TransportError(f"zenoh: cannot open a {endpoints.mode} session "
-                                 f"(listen {list(endpoints.listen)}, connect {list(endpoints.connect)}): {exc}") from None
+            raise TransportError(
+                f"zenoh: cannot open a {endpoints.mode} session "
+                f"(listen {list(endpoints.listen)}, connect {list(endpoints.connect)}): {exc}"
+            ) from None
         return cls(run, session)
 
     def publisher(self, uav: int) -> ZenohPublisher:
-        import zenoh  # noqa: PLC0415
+        import zenoh
 
         pub = self.session.declare_publisher(
             state_key(self.run, uav),
@@ -332,7 +345,7 @@ class ZenohBus:
         self._entities.append(self.session.liveliness().declare_token(alive_key(self.run, uav)))
 
     def watch_alive(self, on_change: Callable[[int, bool], None]) -> None:
-        import zenoh  # noqa: PLC0415
+        import zenoh
 
         put = zenoh.SampleKind.PUT
 
@@ -348,7 +361,7 @@ class ZenohBus:
         self._entities.append(self.session.liveliness().declare_token(done_key(self.run, uav)))
 
     def watch_done(self, on_done: Callable[[int], None]) -> None:
-        import zenoh  # noqa: PLC0415
+        import zenoh
 
         put = zenoh.SampleKind.PUT
 
@@ -369,7 +382,7 @@ class ZenohBus:
         for ent in reversed(self._entities):
             try:
                 ent.undeclare()
-            except Exception:  # noqa: BLE001 - closing anyway
+            except Exception:
                 pass
         self._entities.clear()
         self.session.close()

@@ -5,7 +5,7 @@ import pytest
 
 from fomuav_link.control import BASELINE, FTAG, PUBLISHED, make_controller
 from fomuav_link.errors import ConfigError
-from fomuav_link.scenario import apply_overrides, load_scenario, scenario_to_dict, parse_scenario
+from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict
 
 
 def _scenario(kind, switching="sign"):
@@ -59,7 +59,9 @@ def test_adaptive_laws_move_in_the_derived_directions():
             assert out.nn[0, 2] < 0 and out.s[0, 2] < 0
 
 
-@pytest.mark.parametrize("kind, switching", [("ftag", "sign"), ("ftag", "boundary"), ("published", "sign"), ("baseline", "boundary")])
+@pytest.mark.parametrize(
+    "kind, switching", [("ftag", "sign"), ("ftag", "boundary"), ("published", "sign"), ("baseline", "boundary")]
+)
 def test_a_follower_alone_equals_the_same_follower_in_a_batch(kind, switching):
     sc = _scenario(kind, switching)
     n, steps = 10, 150

@@ -103,9 +103,7 @@ def _caputo_circle(traj: TrajectorySpec, t: float, a: float) -> np.ndarray:
     dcos = -(w * w) * t ** (2 - a) * mittag_leffler(z, 2.0, 3.0 - a).real
     dsin = w * t ** (1 - a) * mittag_leffler(z, 2.0, 2.0 - a).real
     # cos(wt + p) = cos p cos wt - sin p sin wt; sin(wt + p) = sin p cos wt + cos p sin wt
-    return np.array(
-        [r * (math.cos(p) * dcos - math.sin(p) * dsin), r * (math.sin(p) * dcos + math.cos(p) * dsin), 0.0]
-    )
+    return np.array([r * (math.cos(p) * dcos - math.sin(p) * dsin), r * (math.sin(p) * dcos + math.cos(p) * dsin), 0.0])
 
 
 def test_leader_velocity_is_the_caputo_derivative_of_its_path():

@@ -51,7 +51,11 @@ def _base():
         (lambda d: d["followers"][2].pop("x0"), "followers[2].x0", "missing required field"),
         (lambda d: d["model"].update(alpha=1.2), "model.alpha", "(0, 1)"),
         (lambda d: d["network"]["links"][0].update(receiver=11), "network.links[0].receiver", "follower"),
-        (lambda d: d["followers"][1]["vehicle"].update(effectiveness=[0.7, 0.0, 1.0]), "followers[1].vehicle.effectiveness", "(0, 1]"),
+        (
+            lambda d: d["followers"][1]["vehicle"].update(effectiveness=[0.7, 0.0, 1.0]),
+            "followers[1].vehicle.effectiveness",
+            "(0, 1]",
+        ),
         (lambda d: d["clock"].update(duration=0.015), "clock.duration", "whole number"),
     ],
 )

@@ -51,7 +51,7 @@ def test_layout_is_the_documented_one():
     assert int.from_bytes(data[6:8], "little") == 7 and int.from_bytes(data[8:12], "little") == 2
     assert int.from_bytes(data[16:24], "little", signed=True) == 123456789
     # first record: k int64, t float64, x[3], v[3], little-endian
-    k, t, *xv = np.frombuffer(data[24:88], dtype="<f8")
+    _k, t, *xv = np.frombuffer(data[24:88], dtype="<f8")
     assert np.frombuffer(data[24:32], dtype="<i8")[0] == 11
     assert t == b.t[0] and list(xv) == list(b.x[0]) + list(b.v[0])
     back, sent = decode_batch(data)
@@ -66,7 +66,7 @@ def test_layout_is_the_documented_one():
         (lambda d: d[:4] + bytes([9]) + d[5:], "version 9"),
         (lambda d: d[:-1], "bytes for"),
         (lambda d: d[:10], "shorter than"),
-        (lambda d: d[:24 + 64] + d[24:24 + 64] + d[24 + 128:], "not increasing"),
+        (lambda d: d[: 24 + 64] + d[24 : 24 + 64] + d[24 + 128 :], "not increasing"),
     ],
 )
 def test_malformed_messages_are_refused(mutate, words):
@@ -154,7 +154,7 @@ def test_zenoh_mesh_carries_batches_exactly(port_block):
     port = port_block(3)
     mon_ep, ep0, ep1 = _pair_endpoints(port)
     assert ep1.connect == (f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{port + 2}")
-    with ZenohBus.open("t1", mon_ep) as mon, ZenohBus.open("t1", ep0) as b0, ZenohBus.open("t1", ep1) as b1:
+    with ZenohBus.open("t1", mon_ep) as _mon, ZenohBus.open("t1", ep0) as b0, ZenohBus.open("t1", ep1) as b1:
         seen = threading.Event()
         alive = set()
 
@@ -243,7 +243,7 @@ def test_liveliness_sees_a_sigkilled_process_within_100_ms(port_block):
 
 def test_keys():
     assert state_key("r", 3) == "fomuav/r/uav/3/state" and alive_key("r", 3) == "fomuav/r/uav/3/alive"
-    with pytest.raises(ValueError, match="zenoh.run"):
+    with pytest.raises(ValueError, match=r"zenoh\.run"):
         state_key("a/b", 0)
     assert HEADER.size == 24 and STATE_DTYPE.itemsize == 64
     assert ZenohEndpoints().multicast is False
@@ -254,8 +254,10 @@ def test_a_zenoh_config_file_wins_over_the_plan(tmp_path):
     from fomuav_link.transport.zenoh_bus import zenoh_config
 
     f = tmp_path / "z.json5"
-    f.write_text('{ mode: "client", connect: { endpoints: ["tcp/10.1.2.3:7447"] }, '
-                 'transport: { link: { tx: { lease: 9000 } } } }')
+    f.write_text(
+        '{ mode: "client", connect: { endpoints: ["tcp/10.1.2.3:7447"] }, '
+        "transport: { link: { tx: { lease: 9000 } } } }"
+    )
     ep = mesh_endpoints("127.0.0.1", 30000, 2, 4, [1])
     cfg = zenoh_config(ep, f)
     assert cfg.get_json("mode") == '"client"'

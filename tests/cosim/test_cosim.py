@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fomuav_link.controllers.vehicle_link import SIGNALS_EVERY
+from fomuav_link.launch.run_cli import RunOptions, run_distributed
+from fomuav_link.launch.swarm import swarm_scenario, with_fields
 from pymavlink import mavutil
 
-from controllers.run_cli import RunOptions, run_distributed
-from controllers.swarm import swarm_scenario, with_fields
-from controllers.vehicle_link import SIGNALS_EVERY
 from fomuav_link._cli_sim import open_plant
 from fomuav_link.scenario import apply_overrides, dump_scenario_toml, load_scenario
 from fomuav_link.sim import simulate
@@ -34,9 +34,13 @@ def _isolate(sc, port_block, setpoint_timeout=5.0, **run):
     """Free ports; start-up and setpoint timeouts that a loaded CI machine does not trip (a
     vehicle that times out in lockstep steps on without its controller and ends the run)."""
     n = len(sc.followers) + len(sc.leaders)
-    return with_fields(sc, sitl={"base_port": port_block(n), "lockstep_timeout": setpoint_timeout},
-                       zenoh={"base_port": port_block(n + 1)},
-                       run={"start_timeout": 120.0, **run}, vehicle={"setpoint_timeout": setpoint_timeout})
+    return with_fields(
+        sc,
+        sitl={"base_port": port_block(n), "lockstep_timeout": setpoint_timeout},
+        zenoh={"base_port": port_block(n + 1)},
+        run={"start_timeout": 120.0, **run},
+        vehicle={"setpoint_timeout": setpoint_timeout},
+    )
 
 
 def _agree(dist, ref) -> float:
@@ -49,9 +53,25 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
     scenario = tmp_path / "example2.toml"  # Example 2 with a setpoint timeout a loaded machine cannot trip
     scenario.write_text(dump_scenario_toml(with_fields(load_scenario("example2"), vehicle={"setpoint_timeout": 5.0})))
     sitl_port, zenoh_port = port_block(10), port_block(13)
-    cmd = [sys.executable, "-m", "fomuav_link", "run", str(scenario), "--duration", "0.5", "--switching", "boundary",
-           "--out", str(out), "--sitl-port", str(sitl_port), "--zenoh-port", str(zenoh_port),
-           "--start-timeout", "120"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "fomuav_link",
+        "run",
+        str(scenario),
+        "--duration",
+        "0.5",
+        "--switching",
+        "boundary",
+        "--out",
+        str(out),
+        "--sitl-port",
+        str(sitl_port),
+        "--zenoh-port",
+        str(zenoh_port),
+        "--start-timeout",
+        "120",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "completed" in proc.stdout
@@ -146,8 +166,9 @@ def _tlog_parses_to_the_end(path: Path) -> int:
 
 
 def test_sigkilled_controller_is_detected_and_logs_stay_complete(tmp_path, port_block):
-    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=20.0), switching="boundary"), port_block,
-                  setpoint_timeout=1.0)
+    sc = _isolate(
+        apply_overrides(swarm_scenario(3, 1, duration=20.0), switching="boundary"), port_block, setpoint_timeout=1.0
+    )
     box = {}
     th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
     th.start()
@@ -198,8 +219,12 @@ def test_ctrl_c_on_the_launcher_ends_every_child_and_closes_every_log(tmp_path, 
     sc = _isolate(swarm_scenario(3, 1, duration=60.0), port_block)
     path = sc_dir / "swarm.toml"
     path.write_text(dump_scenario_toml(sc))
-    launcher = subprocess.Popen([sys.executable, "-m", "fomuav_link", "run", str(path), "--out", str(out), "--quiet"],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "fomuav_link", "run", str(path), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         tlog = out / "vehicles" / "vehicle_2.tlog"
         deadline = time.monotonic() + 120
@@ -232,8 +257,12 @@ def test_ctrl_c_on_the_launcher_ends_every_child_and_closes_every_log(tmp_path, 
 
 
 def test_continue_policy_runs_on_after_a_loss_with_the_neighbour_held(tmp_path, port_block):
-    sc = _isolate(apply_overrides(swarm_scenario(3, 1, duration=4.0), switching="boundary"), port_block,
-                  setpoint_timeout=1.0, on_process_loss="continue")
+    sc = _isolate(
+        apply_overrides(swarm_scenario(3, 1, duration=4.0), switching="boundary"),
+        port_block,
+        setpoint_timeout=1.0,
+        on_process_loss="continue",
+    )
     box = {}
     th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
     th.start()

@@ -16,9 +16,9 @@ import subprocess
 
 import numpy as np
 import pytest
+from fomuav_link.launch.run_cli import RunOptions, run_distributed
+from fomuav_link.launch.swarm import swarm_scenario, with_fields
 
-from controllers.run_cli import RunOptions, run_distributed
-from controllers.swarm import swarm_scenario, with_fields
 from fomuav_link.scenario import apply_overrides
 from fomuav_link.sim import simulate
 
@@ -57,9 +57,12 @@ def namespace():
 def test_half_the_processes_in_another_namespace_match_the_simulation(tmp_path, namespace, port_block):
     ns, host = namespace
     sc = apply_overrides(swarm_scenario(3, 1, duration=0.5), switching="boundary")
-    sc = with_fields(sc, sitl={"host": host, "base_port": port_block(3)},
-                     zenoh={"host": host, "topology": "router", "base_port": port_block(5)},
-                     run={"start_timeout": 120.0})
+    sc = with_fields(
+        sc,
+        sitl={"host": host, "base_port": port_block(3)},
+        zenoh={"host": host, "topology": "router", "base_port": port_block(5)},
+        run={"start_timeout": 120.0},
+    )
     moved = []
 
     def wrap(name: str) -> tuple[str, ...]:

@@ -1,8 +1,7 @@
 """Fixtures of the FMU tests: the two FMUs, built once per session from the sources into a temp dir."""
 
 import pytest
-
-from fmu.build import build_fmu
+from fomuav_link.fmu.build import build_fmu
 
 
 @pytest.fixture(scope="session")

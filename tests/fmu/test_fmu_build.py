@@ -7,11 +7,11 @@ from pathlib import Path
 import fmpy
 import pytest
 from fmpy.validation import validate_fmu
+from fomuav_link.fmu.build import SOURCES_DIR, build_fmu, cached_fmu, find_compiler
+from fomuav_link.fmu.variables import VARIABLES, VARIANTS, render_header
 
 from fomuav_link import cli
 from fomuav_link.errors import FMUError
-from fmu.build import SOURCES_DIR, build_fmu, cached_fmu, find_compiler
-from fmu.variables import VARIABLES, VARIANTS, render_header
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -63,7 +63,7 @@ def test_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
 
 def test_missing_compiler_is_named(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-cc-anywhere")
-    with pytest.raises(FMUError, match="no C compiler found.*no-such-cc-anywhere"):
+    with pytest.raises(FMUError, match=r"no C compiler found.*no-such-cc-anywhere"):
         find_compiler()
     with pytest.raises(FMUError, match="no C compiler"):
         build_fmu(tmp_path / "x.fmu")

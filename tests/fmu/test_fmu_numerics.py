@@ -5,10 +5,10 @@ import math
 import fmpy
 import numpy as np
 import pytest
+from fomuav_link.fmu.plant import FMUPlant
 
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import apply_overrides, load_scenario
-from fmu.plant import FMUPlant
 
 ALPHA, M_U, G = 0.9, 1.5, 9.81
 U_C = np.array([1.0, -0.5, 20.0])  # N, inside the default bounds (|u_xy| <= 5, 0 <= u_z <= 45)
@@ -16,10 +16,26 @@ X0, V0 = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.3, 0.0])
 
 
 def _constant_force_run(path, h, soe, stop=2.0):
-    start = {"memory_soe": soe, "h": h, "soe_horizon": stop, "alpha": ALPHA, "m_u": M_U, "g": G,
-             "u_c_x": U_C[0], "u_c_y": U_C[1], "u_c_z": U_C[2], "x0_x": X0[0], "v0_y": V0[1]}  # fmt: skip
-    r = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=0.01, start_values=start,
-                          output=["x", "y", "z", "vx", "vy", "vz", "m_true"])  # fmt: skip
+    start = {
+        "memory_soe": soe,
+        "h": h,
+        "soe_horizon": stop,
+        "alpha": ALPHA,
+        "m_u": M_U,
+        "g": G,
+        "u_c_x": U_C[0],
+        "u_c_y": U_C[1],
+        "u_c_z": U_C[2],
+        "x0_x": X0[0],
+        "v0_y": V0[1],
+    }
+    r = fmpy.simulate_fmu(
+        str(path),
+        stop_time=stop,
+        output_interval=0.01,
+        start_values=start,
+        output=["x", "y", "z", "vx", "vy", "vz", "m_true"],
+    )
     t = r["time"][:, None]
     x = np.stack([r["x"], r["y"], r["z"]], axis=1)
     v = np.stack([r["vx"], r["vy"], r["vz"]], axis=1)

@@ -7,14 +7,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from fomuav_link.fmu.mapping import render_mapping, variant_mapping
+from fomuav_link.fmu.plant import FMUPlant, sidecar_mapping_path
 
 from fomuav_link.scenario import apply_overrides, dump_scenario_toml, load_scenario
 from fomuav_link.transport import wire
-from fmu.mapping import render_mapping, variant_mapping
-from fmu.plant import FMUPlant, sidecar_mapping_path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sitl"))
-from mavclient import Client, free_port_block, spawn_sitl, stop  # noqa: E402
+from mavclient import Client, free_port_block, spawn_sitl, stop
 
 STEPS = 30
 FORCE_SET = 512
@@ -29,8 +29,21 @@ def test_sitl_vehicle_flies_the_swapped_fmu(integer_fmu, tmp_path):
     sidecar_mapping_path(path).write_text(render_mapping(variant_mapping("integer")))
     base = free_port_block(1)
     logs = tmp_path / "logs"
-    proc = spawn_sitl(["--id", "0", "--port", str(base), "--scenario", str(scenario_file), "--steps", str(STEPS),
-                       "--plant", f"fmu:{path}"], logs)  # fmt: skip
+    proc = spawn_sitl(
+        [
+            "--id",
+            "0",
+            "--port",
+            str(base),
+            "--scenario",
+            str(scenario_file),
+            "--steps",
+            str(STEPS),
+            "--plant",
+            f"fmu:{path}",
+        ],
+        logs,
+    )
     force = wire.neu_to_ned(np.array([0.6, -0.3, 26.0]))
     try:
         with Client(base) as client:
@@ -39,8 +52,11 @@ def test_sitl_vehicle_flies_the_swapped_fmu(integer_fmu, tmp_path):
             for k in range(STEPS + 1):
                 client.wait_for("LOCAL_POSITION_NED", lambda m, k=k: m.time_boot_ms == k * 10, timeout=20.0)
                 if k < STEPS:
-                    client.send(client.mav.set_position_target_local_ned_encode(
-                        k * 10, 1, 1, 1, FORCE_SET, 0, 0, 0, 0, 0, 0, force[0], force[1], force[2], 0, 0))  # fmt: skip
+                    client.send(
+                        client.mav.set_position_target_local_ned_encode(
+                            k * 10, 1, 1, 1, FORCE_SET, 0, 0, 0, 0, 0, 0, force[0], force[1], force[2], 0, 0
+                        )
+                    )
     finally:
         rc, err = stop(proc)
     assert rc == 0, err

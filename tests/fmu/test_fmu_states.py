@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fomuav_link.fmu.plant import FMUPlant
 
 from fomuav_link.errors import ConfigError, FMUError
 from fomuav_link.scenario import apply_overrides, load_scenario
-from fmu.plant import FMUPlant
 
 
 def _inputs(n, steps, seed=3):
@@ -65,8 +65,12 @@ class _Slave:
         self.cb.allocateMemory = defaultCallbacks.allocateMemory
         self.cb.freeMemory = defaultCallbacks.freeMemory
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=str(tmp),
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="t")  # fmt: skip
+        self.s = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=str(tmp),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName="t",
+        )
         self.s.instantiate(callbacks=self.cb)
 
     def init(self, **reals):
@@ -110,14 +114,14 @@ def test_fmi_states_directly_and_step_rules(fractional_fmu, tmp_path):
         # fmpy's float step sizes (e.g. 0.009999999999999981) are whole numbers of h within 1e-9
         s.doStep(1.0, 0.01 - 2e-17)
         # not a whole number of internal steps: fmi2Error and the reason in the log
-        with pytest.raises(Exception):
+        with pytest.raises(Exception):  # noqa: B017 - fmpy raises a bare Exception
             s.doStep(1.01, 0.0105)
         assert "not a whole number of internal steps" in sl.log[-1]
         # a communication point that is not the FMU's time (a skipped step without setFMUstate)
-        with pytest.raises(Exception):
+        with pytest.raises(Exception):  # noqa: B017 - fmpy raises a bare Exception
             s.doStep(1.05, 0.01)
         assert "is internal step 1050 but the FMU is at step 1010" in sl.log[-1]
-        with pytest.raises(Exception):
+        with pytest.raises(Exception):  # noqa: B017 - fmpy raises a bare Exception
             s.deSerializeFMUstate(b"garbage" * 20)
         assert "not a state of this FMU" in " ".join(sl.log[-2:])
     finally:
@@ -130,7 +134,7 @@ def test_bad_parameters_are_refused_with_their_name(fractional_fmu, tmp_path):
         sl.s.setupExperiment(startTime=0.0)
         sl.s.enterInitializationMode()
         sl.s.setInteger([sl.vr["n_payload"]], [9])
-        with pytest.raises(Exception):
+        with pytest.raises(Exception):  # noqa: B017 - fmpy raises a bare Exception
             sl.s.exitInitializationMode()
         assert "n_payload" in sl.log[-1]
     finally:

@@ -6,12 +6,12 @@ import shutil
 
 import numpy as np
 import pytest
+from fomuav_link.fmu.mapping import render_mapping, variant_mapping
+from fomuav_link.fmu.plant import FMUPlant, sidecar_mapping_path, vehicle_params
 
 from fomuav_link.errors import FMUVariableError
 from fomuav_link.model.plant import FractionalPlant, PlantParams
 from fomuav_link.scenario import apply_overrides, load_scenario
-from fmu.mapping import render_mapping, variant_mapping
-from fmu.plant import FMUPlant, sidecar_mapping_path, vehicle_params
 
 
 def _hover_inputs(steps, n, seed=5):
@@ -25,8 +25,14 @@ def test_integer_order_fmu_under_a_mapping_matches_the_python_trapezoid(integer_
     sc = apply_overrides(load_scenario("example2"), duration=5.0)
     ids = [1, 4]
     params = dataclasses.replace(PlantParams.from_scenario(sc, ids), alpha=1.0)  # the same vehicles, a = 1
-    py = FractionalPlant(params, sc.clock.dt, sc.clock.plant_substeps, memory="soe",
-                         tol=sc.numerics.soe_tol, horizon=sc.numerics.horizon(sc.clock))  # fmt: skip
+    py = FractionalPlant(
+        params,
+        sc.clock.dt,
+        sc.clock.plant_substeps,
+        memory="soe",
+        tol=sc.numerics.soe_tol,
+        horizon=sc.numerics.horizon(sc.clock),
+    )
     u = _hover_inputs(sc.clock.steps, len(ids))
     with FMUPlant(integer_fmu, sc, ids, mapping=variant_mapping("integer")) as fp:
         a, b = py.reset(), fp.reset()
@@ -67,8 +73,8 @@ def test_sidecar_mapping_file_is_used_by_default(integer_fmu, tmp_path):
 def test_libcosim_runs_the_fmu_with_the_same_trajectory(fractional_fmu):
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.WARNING)
@@ -88,8 +94,11 @@ def test_libcosim_runs_the_fmu_with_the_same_trajectory(fractional_fmu):
     execution = CosimExecution.from_step_size(step_size=int(round(dt * 1e9)))
     slave = CosimLocalSlave(fmu_path=str(fractional_fmu), instance_name="uav")
     index = execution.add_local_slave(local_slave=slave)
-    setters = {"Real": execution.real_initial_value, "Integer": execution.integer_initial_value,
-               "Boolean": execution.boolean_initial_value}  # fmt: skip
+    setters = {
+        "Real": execution.real_initial_value,
+        "Integer": execution.integer_initial_value,
+        "Boolean": execution.boolean_initial_value,
+    }
     for name, value in params.items():
         ref_, type_ = vr[name]
         assert setters[type_](index, ref_, value)
@@ -104,7 +113,7 @@ def test_libcosim_runs_the_fmu_with_the_same_trajectory(fractional_fmu):
     cols = []
     for name in outs:
         samples = observer.time_series_real_samples(index, vr[name][0], from_step=1, sample_count=steps)
-        times, step_numbers, values = samples
+        _times, step_numbers, values = samples
         assert list(step_numbers) == list(range(1, steps + 1))
         cols.append(np.array(values))
     got = np.stack(cols, axis=1)

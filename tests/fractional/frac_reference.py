@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import itertools
 import math
 
 import numpy as np
@@ -20,7 +21,7 @@ def ml(z: np.ndarray, alpha: float, beta: float = 1.0) -> np.ndarray:
 
 def relax(t: np.ndarray, a: float) -> np.ndarray:
     """Solution of ``D^a y = -y, y(0) = 1``: ``E_a(-t**a)``."""
-    return ml(-np.asarray(t, dtype=float) ** a, a)
+    return ml(-(np.asarray(t, dtype=float) ** a), a)
 
 
 def rl_power(t: np.ndarray, p: float, b: float) -> np.ndarray:
@@ -43,4 +44,4 @@ def c_tgamma(x: float) -> float:
 
 def observed_order(errors: list[float], ratio: float = 2.0) -> list[float]:
     """``log(e_k / e_{k+1}) / log(ratio)`` for errors at steps h, h/ratio, ..."""
-    return [math.log(e0 / e1) / math.log(ratio) for e0, e1 in zip(errors, errors[1:])]
+    return [math.log(e0 / e1) / math.log(ratio) for e0, e1 in itertools.pairwise(errors)]

@@ -208,7 +208,7 @@ def test_bad_memory_spec_names_the_argument(memory):
 
 @pytest.mark.parametrize("w", [0.0, -1.0, float("nan"), "5"])
 def test_bad_short_window(w):
-    with pytest.raises(ConfigError, match="ShortMemory.window_s must be"):
+    with pytest.raises(ConfigError, match=r"ShortMemory\.window_s must be"):
         ShortMemory(window_s=w)
 
 

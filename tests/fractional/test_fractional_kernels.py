@@ -27,8 +27,8 @@ def test_trapezoid_weights_match_the_interval_integrals(b):
     for m in LAGS:
         (A,), (B,) = trapezoid_weights(b, m, m + 1)
         # integrand singular at s = 0 only for m = 0: quad copes, 1e-13 asked
-        ea = quad(lambda s: s ** (b - 1) * (s - m), m, m + 1, epsabs=0, epsrel=1e-13, limit=200)[0]
-        eb = quad(lambda s: s ** (b - 1) * (m + 1 - s), m, m + 1, epsabs=0, epsrel=1e-13, limit=200)[0]
+        ea = quad(lambda s, m=m: s ** (b - 1) * (s - m), m, m + 1, epsabs=0, epsrel=1e-13, limit=200)[0]
+        eb = quad(lambda s, m=m: s ** (b - 1) * (m + 1 - s), m, m + 1, epsabs=0, epsrel=1e-13, limit=200)[0]
         assert A == pytest.approx(ea / math.gamma(b), rel=1e-12, abs=0)
         assert B == pytest.approx(eb / math.gamma(b), rel=1e-12, abs=0)
 

@@ -127,7 +127,9 @@ def _gl_reference(beta: float, k: np.ndarray) -> np.ndarray:
     return c[k.astype(int)].astype(float)
 
 
-@pytest.mark.parametrize("beta,dt,horizon,tol", [(0.1, 1e-3, 60.0, 1e-10), (0.7, 1e-2, 600.0, 1e-10), (0.95, 1e-3, 30.0, 1e-12)])
+@pytest.mark.parametrize(
+    "beta,dt,horizon,tol", [(0.1, 1e-3, 60.0, 1e-10), (0.7, 1e-2, 600.0, 1e-10), (0.95, 1e-3, 30.0, 1e-12)]
+)
 def test_gl_table_approximates_the_gl_history_sequence(beta, dt, horizon, tol):
     T = build_soe_gl(beta, dt, horizon, tol)
     k = np.unique(np.round(np.geomspace(T.n_near, horizon / dt, 3001)))

@@ -110,15 +110,25 @@ def test_public_surface_is_what_we_mean():
     import fomuav_link.model as model
 
     assert sorted(model.__all__) == sorted(
-        ["SinusoidSignal", "PayloadSchedule", "Actuator", "ActuatorOutput", "PlantParams", "PlantOutput",
-         "FractionalPlant", "hover_force"]
+        [
+            "SinusoidSignal",
+            "PayloadSchedule",
+            "Actuator",
+            "ActuatorOutput",
+            "PlantParams",
+            "PlantOutput",
+            "FractionalPlant",
+            "hover_force",
+        ]
     )
     for name in model.__all__:
         assert getattr(model, name).__doc__, name
 
 
 def test_values_with_every_axis_filled_agree_with_value_bit_for_bit():
-    full = AxisSignal(*([SinusoidTerm(amp=-0.2, omega=1.3, phase=0.4), SinusoidTerm(amp=0.1, omega=0.0, fn="cos")],) * 3)
+    full = AxisSignal(
+        *([SinusoidTerm(amp=-0.2, omega=1.3, phase=0.4), SinusoidTerm(amp=0.1, omega=0.0, fn="cos")],) * 3
+    )
     sig = SinusoidSignal([full, full, full])
     ts = [0.0, 1e-3, 2.5, 17.0, 1e4]
     many = sig.values(ts)
@@ -129,7 +139,8 @@ def test_values_with_every_axis_filled_agree_with_value_bit_for_bit():
 @pytest.mark.parametrize("ramp", [0.0, 0.5])
 def test_payload_grid_equals_the_elementwise_mass_bit_for_bit(ramp):
     sched = PayloadSchedule(
-        [[PayloadBreakpoint(0.0, 0.3), PayloadBreakpoint(10.0, 0.8, ramp)], [PayloadBreakpoint(4.0, 0.25)]], m_u=[1.5, 1.7]
+        [[PayloadBreakpoint(0.0, 0.3), PayloadBreakpoint(10.0, 0.8, ramp)], [PayloadBreakpoint(4.0, 0.25)]],
+        m_u=[1.5, 1.7],
     )
     h = 1e-3
     for j0 in (0, 3990, 3995, 4000, 9995, 10_000, 10_300, 10_496, 20_000):  # grids across, at and between steps

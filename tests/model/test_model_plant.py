@@ -14,7 +14,14 @@ from fomuav_link.model import (
     SinusoidSignal,
     hover_force,
 )
-from fomuav_link.scenario import AxisSignal, PayloadBreakpoint, SinusoidTerm, load_scenario, parse_scenario, scenario_to_dict
+from fomuav_link.scenario import (
+    AxisSignal,
+    PayloadBreakpoint,
+    SinusoidTerm,
+    load_scenario,
+    parse_scenario,
+    scenario_to_dict,
+)
 
 ALPHA, G = 0.9, 9.81
 X0 = np.array([[1.0, 2.0, 3.0]])
@@ -145,7 +152,10 @@ def _varied_scenario(duration=0.3):
     data["clock"].update(duration=duration)
     for i, f in enumerate(data["followers"]):
         veh = f["vehicle"]
-        veh["payload"] = [{"t": 0.0, "mass": 0.1 * i}, {"t": 0.05 + 0.01 * i, "mass": 0.2 + 0.05 * i, "ramp": 0.02 * (i % 3)}]
+        veh["payload"] = [
+            {"t": 0.0, "mass": 0.1 * i},
+            {"t": 0.05 + 0.01 * i, "mass": 0.2 + 0.05 * i, "ramp": 0.02 * (i % 3)},
+        ]
         veh["effectiveness"] = [0.6 + 0.03 * i, 0.8, 0.75]
         veh["bias"]["x"] = [{"amp": 0.1 * (j + 1), "omega": 1.0 + j} for j in range(i % 4)]
         veh["saturation"]["upper"] = [4.0 + 0.2 * i, 5.0, 45.0]
@@ -267,8 +277,15 @@ def _same(a, b) -> bool:
 
 @pytest.mark.parametrize(
     "memory,substeps,ids",
-    [("soe", 10, [0]), ("soe", 1, None), ("soe", 3, [1, 4, 9]), ("full", 10, [2, 3]), ("full", 1, None),
-     ("short", 10, [0, 5]), ("alpha1", 3, [1, 2])],  # fmt: skip
+    [
+        ("soe", 10, [0]),
+        ("soe", 1, None),
+        ("soe", 3, [1, 4, 9]),
+        ("full", 10, [2, 3]),
+        ("full", 1, None),
+        ("short", 10, [0, 5]),
+        ("alpha1", 3, [1, 2]),
+    ],
 )
 def test_the_fast_plant_is_bit_identical_to_the_step_by_step_reference(memory, substeps, ids):
     """Golden comparison: the fused, batched plant against plant_reference.ReferencePlant (two

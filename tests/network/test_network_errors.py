@@ -61,7 +61,9 @@ def test_one_follower_alone_batch_and_slot_table_agree_bit_for_bit():
         e, ev = slot_containment_errors(xs[: topo.nf], vs[: topo.nf], x_nb, v_nb, table)
         assert np.all(np.isfinite(e)) and np.all(np.isfinite(ev))
         for r, fid in enumerate(topo.follower_ids):
-            samples = [(ln.weight, ln.is_leader, xs[ln.sender][None], vs[ln.sender][None]) for ln in topo.neighbours(fid)]
+            samples = [
+                (ln.weight, ln.is_leader, xs[ln.sender][None], vs[ln.sender][None]) for ln in topo.neighbours(fid)
+            ]
             ea, eva = containment_errors(xs[fid][None], vs[fid][None], samples)
             assert ea.tobytes() == e[r : r + 1].tobytes() and eva.tobytes() == ev[r : r + 1].tobytes()
     # a batch with per-row weights over followers sharing one neighbour-slot layout
@@ -69,8 +71,11 @@ def test_one_follower_alone_batch_and_slot_table_agree_bit_for_bit():
     xi, xj = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
     e_batch, _ = containment_errors(xi, xi, [(w, False, xj, xj), (w[::-1], True, xi * 0.5, xi)])
     for r in range(4):
-        e_one, _ = containment_errors(xi[r : r + 1], xi[r : r + 1], [(w[r], False, xj[r : r + 1], xj[r : r + 1]),
-                                                                       (w[3 - r], True, xi[r : r + 1] * 0.5, xi[r : r + 1])])
+        e_one, _ = containment_errors(
+            xi[r : r + 1],
+            xi[r : r + 1],
+            [(w[r], False, xj[r : r + 1], xj[r : r + 1]), (w[3 - r], True, xi[r : r + 1] * 0.5, xi[r : r + 1])],
+        )
         assert e_one.tobytes() == e_batch[r : r + 1].tobytes()
 
 

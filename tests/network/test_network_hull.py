@@ -19,7 +19,11 @@ def _qp_distance(p, v):
         return r @ r, 2.0 * (v @ r)
 
     res = minimize(
-        f, w0, jac=True, method="SLSQP", bounds=[(0.0, 1.0)] * len(v),
+        f,
+        w0,
+        jac=True,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * len(v),
         constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1.0, "jac": lambda w: np.ones_like(w)}],
         options={"ftol": 1e-16, "maxiter": 500},
     )
@@ -64,7 +68,9 @@ def test_closed_forms():
     seg = np.array([[6.0, 0.0, 2.0], [-6.0, 0.0, 2.0]])  # Example 2's hull at t = 0
     np.testing.assert_allclose(hull_distance([[0, 1, 2], [8, 0, 2], [0, 0, 5], [1, 0, 2]], seg), [1, 2, 3, 0])
     rect = np.array([[5, 1, 2], [-5, 1, 2], [5, -1, 2], [-5, -1, 2.0]])  # Example 1's, flat in z
-    np.testing.assert_allclose(hull_distance([[0, 0, 3], [6, 2, 2], [0, 0.5, 2], [6, 2, 5]], rect), [1, 2**0.5, 0, 11**0.5])
+    np.testing.assert_allclose(
+        hull_distance([[0, 0, 3], [6, 2, 2], [0, 0.5, 2], [6, 2, 5]], rect), [1, 2**0.5, 0, 11**0.5]
+    )
     cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
     pts = [[0.5, 0.5, 0.5], [2, 0.5, 0.5], [2, 2, 0.5], [2, 2, 2], [0.5, 0.5, -3]]
     np.testing.assert_allclose(hull_distance(pts, cube), [0, 1, 2**0.5, 3**0.5, 3], atol=1e-15)

@@ -126,9 +126,22 @@ def test_public_surface_is_what_we_mean():
     import fomuav_link.network as network
 
     assert sorted(network.__all__) == sorted(
-        ["Link", "Topology", "hull_distance", "hull_dimension", "interpolate", "query_time", "DelayedHistory",
-         "HistoryRing", "ContainmentErrors", "containment_errors", "SlotTable", "build_slot_table",
-         "slot_containment_errors", "slot_states"]
+        [
+            "Link",
+            "Topology",
+            "hull_distance",
+            "hull_dimension",
+            "interpolate",
+            "query_time",
+            "DelayedHistory",
+            "HistoryRing",
+            "ContainmentErrors",
+            "containment_errors",
+            "SlotTable",
+            "build_slot_table",
+            "slot_containment_errors",
+            "slot_states",
+        ]
     )
     for name in network.__all__:
         assert getattr(network, name).__doc__, name

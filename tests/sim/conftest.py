@@ -24,12 +24,12 @@ def controller_for(sc, variant):
     return make_controller(sc, len(sc.followers), variant)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def cached_run(name: str, kind: str, duration: float = COMPARE_DURATION):
     return simulate(scenario_for(name, kind, duration))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def cached_variant_run(name: str, variant, duration: float):
     sc = scenario_for(name, "ftag", duration)
     return simulate(sc, controller=controller_for(sc, variant))

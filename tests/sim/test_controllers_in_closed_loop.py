@@ -18,7 +18,7 @@ EXAMPLES = ["example1", "example2"]
 
 def _worse(a: float, b: float) -> bool:
     """b is worse than a (NaN, i.e. never converged, is the worst)."""
-    return math.isnan(b) and not math.isnan(a) or (not math.isnan(a) and not math.isnan(b) and b > a)
+    return (math.isnan(b) and not math.isnan(a)) or (not math.isnan(a) and not math.isnan(b) and b > a)
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -79,8 +79,10 @@ def test_published_runs_to_a_status_and_leaves_the_hull(runs):
     assert r.status in (RunStatus.COMPLETED, RunStatus.DIVERGED)
     m = compute_metrics(r)
     # what it does (recorded in the report): followers leave the hull, the mass estimate runs off
-    print(f"published, example2, 10 s: {m.status}, steady hull distance {m.hull_distance_steady:.3g} m, "
-          f"m_hat at the end {float(np.mean(r.m_hat[-1])):.3g} kg")  # fmt: skip
+    print(
+        f"published, example2, 10 s: {m.status}, steady hull distance {m.hull_distance_steady:.3g} m, "
+        f"m_hat at the end {float(np.mean(r.m_hat[-1])):.3g} kg"
+    )
     assert m.hull_distance_steady > 1.0
 
 

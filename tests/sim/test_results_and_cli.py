@@ -38,11 +38,25 @@ def _synthetic(K=100):
     sat[:10, :, 0] = True
     z3 = np.zeros((K + 1, nf, 3))
     return RunResult(
-        scenario=sc, status=RunStatus.COMPLETED, t=t, x=z3, v=z3, e=e, ev=z3, hull_distance=hull, target=z3,
-        m_true=np.full((K + 1, nf), 1.75), x_leaders=np.zeros((K + 1, nl, 3)), v_leaders=np.zeros((K + 1, nl, 3)),
-        s=np.full((K, nf, 3), 0.1), m_hat=np.full((K, nf), 2.0), nn=np.zeros((K, nf, 3)), u_c=u_c,
-        u_applied=0.5 * u_c, saturated=sat,
-    )  # fmt: skip
+        scenario=sc,
+        status=RunStatus.COMPLETED,
+        t=t,
+        x=z3,
+        v=z3,
+        e=e,
+        ev=z3,
+        hull_distance=hull,
+        target=z3,
+        m_true=np.full((K + 1, nf), 1.75),
+        x_leaders=np.zeros((K + 1, nl, 3)),
+        v_leaders=np.zeros((K + 1, nl, 3)),
+        s=np.full((K, nf, 3), 0.1),
+        m_hat=np.full((K, nf), 2.0),
+        nn=np.zeros((K, nf, 3)),
+        u_c=u_c,
+        u_applied=0.5 * u_c,
+        saturated=sat,
+    )
 
 
 def test_metrics_of_a_hand_made_result():
@@ -121,7 +135,7 @@ def test_divergence_ends_the_run_with_a_status_not_an_exception(make_scenario, t
     r = simulate(sc, plant=_FailingPlant.from_scenario(sc))
     assert r.status is RunStatus.DIVERGED and "t = 0.050" in r.message
     assert r.steps == 5 and np.all(np.isfinite(r.x[:5]))
-    metrics, files = write_run_directory(r, tmp_path, plots=True, csv=False)
+    metrics, _files = write_run_directory(r, tmp_path, plots=True, csv=False)
     assert metrics.status == "diverged" and (tmp_path / "report.md").exists()
 
 
@@ -129,8 +143,10 @@ def test_fomuav_sim_end_to_end_writes_the_run_directory(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
         [FOMUAV, "sim", "example1", "--duration", "1", "--out", str(out), "--controller", "baseline"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in ("scenario.toml", "metrics.json", "timeseries.npz", "timeseries.csv", "report.md", *PLOT_FILES):
         assert (out / name).stat().st_size > 0, name
@@ -147,15 +163,21 @@ def test_fomuav_sim_rejects_a_bad_scenario_with_exit_2(tmp_path):
     bad.write_text('name = "x"\n[clock]\ndt = -1.0\n')
     proc = subprocess.run([FOMUAV, "sim", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert proc.returncode == 2 and "clock.dt" in proc.stderr
-    proc = subprocess.run([FOMUAV, "sim", "--plant", "matlab", "--duration", "0.1", "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [FOMUAV, "sim", "--plant", "matlab", "--duration", "0.1", "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2 and "--plant" in proc.stderr
 
 
 def test_fomuav_compare_end_to_end(tmp_path):
     proc = subprocess.run(
         [FOMUAV, "compare", "example1", "--duration", "0.5", "--out", str(tmp_path), "--no-plots", "--no-csv"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     text = (tmp_path / "compare.md").read_text()
     for needle in ("Table 1", "Table 2", "0.061", "22.5", "ours: `ftag`", "ours: `published`", "Metric definitions"):
@@ -166,7 +188,7 @@ def test_fomuav_compare_end_to_end(tmp_path):
 
 
 def test_the_simulator_drives_the_fmu_plant_like_the_python_plant(make_scenario):
-    fmu_plant = pytest.importorskip("fmu.plant", reason="the FMU plant package is not part of this build")
+    fmu_plant = pytest.importorskip("fomuav_link.fmu.plant", reason="the FMU plant package is not part of this build")
     sc = make_scenario("example1", "ftag", 0.5, switching="boundary")
     with fmu_plant.FMUPlant(None, sc) as plant:
         via_fmu = simulate(sc, plant=plant)

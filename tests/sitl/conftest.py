@@ -9,9 +9,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from fomuav_link.scenario import dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict  # noqa: E402
+from mavclient import free_port_block, spawn_sitl, stop
 
-from mavclient import free_port_block, spawn_sitl, stop  # noqa: E402
+from fomuav_link.scenario import dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
 
 PAYLOAD = 0.3  # kg, constant
 WIDE = 100.0  # N, saturation far away

@@ -15,33 +15,10 @@ import sys
 import time
 from pathlib import Path
 
+from _ports import free_port_block as free_port_block  # re-exported for the sitl tests
 from pymavlink.dialects.v20 import common as mavlink2
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def free_port_block(n: int, host: str = "127.0.0.1") -> int:
-    """A base port such that base .. base+n-1 are free UDP ports right now."""
-    for _ in range(200):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind((host, 0))
-        base = s.getsockname()[1]
-        s.close()
-        if base + n >= 65535:
-            continue
-        socks = []
-        try:
-            for i in range(n):
-                t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(t)
-                t.bind((host, base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for t in socks:
-                t.close()
-    raise RuntimeError("no free block of UDP ports")
 
 
 def spawn_sitl(args: list[str], log_dir: Path) -> subprocess.Popen:

@@ -74,7 +74,9 @@ def test_named_encoders_match_generic():
         codec.MSG_NAMED_VALUE_FLOAT, 5, 2, 1, (77, b"m_true", 1.8)
     )
     spt = (10, 2, 1, 1, 512, *[0.0] * 6, 1.0, 2.0, -3.0, 0.0, 0.0)
-    assert codec.encode_set_position_target_local_ned(5, 2, 1, *spt) == codec.encode(codec.MSG_SET_POSITION_TARGET_LOCAL_NED, 5, 2, 1, spt)
+    assert codec.encode_set_position_target_local_ned(5, 2, 1, *spt) == codec.encode(
+        codec.MSG_SET_POSITION_TARGET_LOCAL_NED, 5, 2, 1, spt
+    )
 
 
 def test_crc_implementations_agree():

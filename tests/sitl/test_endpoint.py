@@ -31,7 +31,9 @@ def test_vehicle_and_controller_endpoints(tmp_path):
             ctl_addr = ctl.address
             assert veh.destinations == ()
             veh.send(veh.mav.heartbeat_encode(2, 12, 0, 0, 3))  # nobody to send to: not logged
-            ctl.send_hot(codec.MSG_SET_POSITION_TARGET_LOCAL_NED, (10, 1, 1, 1, 512, *[0.0] * 6, 1.0, 2.0, -3.0, 0.0, 0.0))
+            ctl.send_hot(
+                codec.MSG_SET_POSITION_TARGET_LOCAL_NED, (10, 1, 1, 1, 512, *[0.0] * 6, 1.0, 2.0, -3.0, 0.0, 0.0)
+            )
             ctl.send(ctl.mav.heartbeat_encode(6, 8, 0, 0, 0))
             (sp, hb) = _drain(veh, 2)
             assert sp.name == "SET_POSITION_TARGET_LOCAL_NED" and isinstance(sp.msg, codec.SetPositionTargetLocalNed)

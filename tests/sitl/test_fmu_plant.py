@@ -15,7 +15,7 @@ STEPS = 15
 
 @pytest.fixture(scope="module")
 def plant_fmu():
-    build = pytest.importorskip("fmu.build", reason="the FMU part of the project is not importable")
+    build = pytest.importorskip("fomuav_link.fmu.build", reason="the FMU part of the project is not importable")
     try:
         build.find_compiler()
     except Exception as exc:  # a real precondition: no C compiler, no FMU
@@ -24,7 +24,9 @@ def plant_fmu():
 
 
 def test_fmu_plant_matches_python_plant(scenario_file, vehicles, plant_fmu):
-    proc, base, logs = vehicles.start("0", "--scenario", str(scenario_file), "--steps", str(STEPS), "--plant", f"fmu:{plant_fmu}")
+    proc, base, logs = vehicles.start(
+        "0", "--scenario", str(scenario_file), "--steps", str(STEPS), "--plant", f"fmu:{plant_fmu}"
+    )
     with Client(base) as c:
         c.connect(timeout=20.0)
         c.arm(1)

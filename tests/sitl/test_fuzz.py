@@ -70,7 +70,11 @@ def make_datagram(category: str, mav, rng: random.Random) -> bytes:
             if mid not in mavlink2.mavlink_map:
                 break
         payload = rng.randbytes(rng.randrange(1, 200))
-        return bytes([0xFD, len(payload), 0, 0, 0, 245, 190, mid & 0xFF, (mid >> 8) & 0xFF, mid >> 16]) + payload + rng.randbytes(2)
+        return (
+            bytes([0xFD, len(payload), 0, 0, 0, 245, 190, mid & 0xFF, (mid >> 8) & 0xFF, mid >> 16])
+            + payload
+            + rng.randbytes(2)
+        )
     if category == "wrong_target":
         if rng.random() < 0.5:
             return _spt(mav, target=rng.randrange(2, 256))
@@ -131,7 +135,7 @@ def test_fuzz_counts_by_category_and_survives(tmp_path, vehicles):
         client.connect()
         client.arm(1)
         fuzz = client.mav  # same sender: the fuzz comes from a peer that also controls
-        for start in range(0, N_DATAGRAMS, BATCH):
+        for _start in range(0, N_DATAGRAMS, BATCH):
             for _ in range(BATCH):
                 cat = rng.choice(CATEGORIES)
                 client.send_raw(make_datagram(cat, fuzz, rng))
@@ -143,7 +147,11 @@ def test_fuzz_counts_by_category_and_survives(tmp_path, vehicles):
         # still controllable: 20 lockstep steps
         for k in range(20):
             client.wait_for("LOCAL_POSITION_NED", lambda m, k=k: m.time_boot_ms == 10 * k)
-            client.send(client.mav.set_position_target_local_ned_encode(10 * k, 1, 1, 1, FORCE_SET, *[0.0] * 6, 0.0, 0.0, -30.0, 0, 0))
+            client.send(
+                client.mav.set_position_target_local_ned_encode(
+                    10 * k, 1, 1, 1, FORCE_SET, *[0.0] * 6, 0.0, 0.0, -30.0, 0, 0
+                )
+            )
         last = client.wait_for("LOCAL_POSITION_NED", lambda m: m.time_boot_ms == 200)
         reports = [m for m in client.received if m.get_type() == "NAMED_VALUE_INT" and m.name == "rejected"]
         texts = [m.text for m in client.received if m.get_type() == "STATUSTEXT" and m.text.startswith("rejected")]

@@ -56,7 +56,9 @@ def test_constant_force_run(scenario_file, vehicles):
     data = np.load(logs / "vehicle_0.npz")
     assert data["x"].shape == (STEPS + 1, 3) and data["u_c"].shape == (STEPS, 3)
     assert not data["failsafe"].any() and data["armed"].all()
-    np.testing.assert_array_equal(data["u_c"], np.tile(wire.setpoint_roundtrip(force, "force", 1.5, 9.81, 45.0), (STEPS, 1)))
+    np.testing.assert_array_equal(
+        data["u_c"], np.tile(wire.setpoint_roundtrip(force, "force", 1.5, 9.81, 45.0), (STEPS, 1))
+    )
 
     # 1. closed form: D^a v = c, D^a x = v with c = F/m - g e3 constant:
     #    v = c t^a / Gamma(1+a) (exact in the product trapezoid: the integrand is constant) and
@@ -99,7 +101,14 @@ def test_constant_force_run(scenario_file, vehicles):
     assert stamps == sorted(stamps) and stamps[0] == LOCKSTEP_EPOCH_US
     assert stamps[-1] == LOCKSTEP_EPOCH_US + STEPS * 10_000
     dump = subprocess.run(
-        [sys.executable, "-m", "pymavlink.tools.mavlogdump", "--show-source", "--show-seq", str(logs / "vehicle_0.tlog")],
+        [
+            sys.executable,
+            "-m",
+            "pymavlink.tools.mavlogdump",
+            "--show-source",
+            "--show-seq",
+            str(logs / "vehicle_0.tlog"),
+        ],
         capture_output=True,
         text=True,
         timeout=60,

@@ -69,7 +69,9 @@ def test_three_vehicles_one_process_lockstep_barrier(scenario_file, vehicles):
 
 def test_realtime_clock_runs_at_the_wall_rate(scenario_file, vehicles):
     steps = 60
-    proc, base, logs = vehicles.start("0", "--scenario", str(scenario_file), "--clock", "realtime", "--steps", str(steps))
+    proc, base, logs = vehicles.start(
+        "0", "--scenario", str(scenario_file), "--clock", "realtime", "--steps", str(steps)
+    )
     with Client(base) as c:
         c.target = 1
         c.connect()

@@ -9,13 +9,13 @@ import sys
 import time
 
 import numpy as np
+from fomuav_link.sitl.telemetry import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
 from mavclient import Client, stop
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fomuav_link.scenario import dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.tlog import read_tlog
-from sitl.telemetry import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
 
 KEY = bytes(range(100, 132))
 FORCE_SET = 512
@@ -32,7 +32,11 @@ def _step(client: Client, k: int):
 
 def test_signing_refuses_unsigned_and_forged_accepts_signed(vehicles):
     proc, base, logs = vehicles.start("0", "--signing-key", KEY.hex(), "--steps", "10")
-    with Client(base, key=KEY) as good, Client(base, sysid=246) as plain, Client(base, sysid=247, key=bytes(32)) as forged:
+    with (
+        Client(base, key=KEY) as good,
+        Client(base, sysid=246) as plain,
+        Client(base, sysid=247, key=bytes(32)) as forged,
+    ):
         good.connect()
         for c in (plain, forged):  # HEARTBEAT and an arm command each: never answered
             c.send(c.mav.heartbeat_encode(6, 8, 0, 0, 0))

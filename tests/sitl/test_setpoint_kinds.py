@@ -24,7 +24,9 @@ def encode(client: Client, kind: str, u: np.ndarray, ms: int, m_u: float, g: flo
         )
     if kind == "acceleration":
         a = wire.neu_to_ned(wire.force_to_acceleration(u, m_u, g))
-        return mav.set_position_target_local_ned_encode(ms, 1, 1, 1, IGNORE_POS_VEL_YAW, 0, 0, 0, 0, 0, 0, a[0], a[1], a[2], 0, 0)
+        return mav.set_position_target_local_ned_encode(
+            ms, 1, 1, 1, IGNORE_POS_VEL_YAW, 0, 0, 0, 0, 0, 0, a[0], a[1], a[2], 0, 0
+        )
     q, thrust = wire.force_to_attitude(u, max_thrust)
     return mav.set_attitude_target_encode(ms, 1, 1, IGNORE_BODY_RATES, list(q), 0, 0, 0, thrust)
 

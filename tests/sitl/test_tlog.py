@@ -46,6 +46,10 @@ def test_mavlogdump_reads_it(tmp_path):
         for i, p in enumerate(pk):
             w.write(1_600_000_000_000_000 + 1000 * i, p)
     out = subprocess.run(
-        [sys.executable, "-m", "pymavlink.tools.mavlogdump", str(path)], capture_output=True, text=True, timeout=60, check=True
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
     ).stdout.splitlines()
     assert [line.split(": ", 1)[1].split(" ")[0] for line in out] == ["STATUSTEXT", "HEARTBEAT"] * 3

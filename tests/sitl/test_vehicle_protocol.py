@@ -8,15 +8,22 @@ import time
 
 import numpy as np
 import pytest
+from fomuav_link.sitl.telemetry import VehicleSnapshot, attitude_from_force
+from fomuav_link.sitl.vehicle import VehicleLink, VehicleParams
 from mavclient import Client
 
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US
-from sitl.telemetry import VehicleSnapshot, attitude_from_force
-from sitl.vehicle import VehicleLink, VehicleParams
 
 PARAMS = VehicleParams(
-    vehicle_id=4, m_u=1.5, g=9.81, max_thrust=45.0, dt=0.01, home=(47.0, 8.0, 400.0), epoch_us=LOCKSTEP_EPOCH_US, lockstep=True
+    vehicle_id=4,
+    m_u=1.5,
+    g=9.81,
+    max_thrust=45.0,
+    dt=0.01,
+    home=(47.0, 8.0, 400.0),
+    epoch_us=LOCKSTEP_EPOCH_US,
+    lockstep=True,
 )
 
 

@@ -30,39 +30,69 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from fomuav_link.controllers.vehicle_link import SIGNALS_EVERY
+
 from fomuav_link.errors import ConfigError, ProcessLost
-from fomuav_link.scenario import Scenario, apply_overrides, dump_scenario_toml, load_scenario, parse_scenario, scenario_to_dict
+from fomuav_link.scenario import (
+    Scenario,
+    apply_overrides,
+    dump_scenario_toml,
+    load_scenario,
+    parse_scenario,
+    scenario_to_dict,
+)
 
 from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
-from .vehicle_link import SIGNALS_EVERY
 
-__all__ = ["add_arguments", "main", "RunOptions", "DistributedRun", "build_plan", "run_distributed", "resolve_run_scenario"]
+__all__ = [
+    "add_arguments",
+    "main",
+    "RunOptions",
+    "DistributedRun",
+    "build_plan",
+    "run_distributed",
+    "resolve_run_scenario",
+]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)")
+    parser.add_argument(
+        "scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)"
+    )
     parser.add_argument("--clock", choices=("lockstep", "realtime"), help="clock (default: the scenario's, lockstep)")
     parser.add_argument("--plant", default="python", help="vehicle plant: python (default) or fmu[:PATH]")
     parser.add_argument("--out", type=Path, help="run directory (default: runs/run-<scenario>-<time>)")
     parser.add_argument("--zenoh-config", help="zenoh JSON5 config file for every UAV session (its settings win)")
-    parser.add_argument("--zenoh-topology", choices=("mesh", "router"), help="peers in a mesh or clients of a router "
-                        "(default: scenario.zenoh.topology)")
+    parser.add_argument(
+        "--zenoh-topology",
+        choices=("mesh", "router"),
+        help="peers in a mesh or clients of a router (default: scenario.zenoh.topology)",
+    )
     parser.add_argument("--zenoh-port", type=int, help="zenoh base port (default scenario.zenoh.base_port)")
     parser.add_argument("--sitl-port", type=int, help="vehicles' base UDP port (default scenario.sitl.base_port)")
     parser.add_argument("--duration", type=float, help="simulated time, s")
     parser.add_argument("--dt", type=float, help="control step, s")
-    parser.add_argument("--vehicle-processes", choices=("one", "per-uav"), help="one emulator for all vehicles "
-                        "(default) or one process per vehicle")
+    parser.add_argument(
+        "--vehicle-processes",
+        choices=("one", "per-uav"),
+        help="one emulator for all vehicles (default) or one process per vehicle",
+    )
     parser.add_argument("--controller", choices=("ftag", "published", "baseline"), help="controller variant")
     parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
     parser.add_argument("--memory", choices=("soe", "full"), help="fractional memory")
     parser.add_argument("--delay", type=float, help="communication delay on every link, s")
     parser.add_argument("--setpoint", choices=("force", "acceleration", "attitude"), help="setpoint kind on MAVLink")
     parser.add_argument("--on-process-loss", choices=("abort", "continue"), help="default scenario.run.on_process_loss")
-    parser.add_argument("--start-timeout", type=float, help="s for every process to be alive (default scenario.run.start_timeout)")
-    parser.add_argument("--signals-every", type=int, default=SIGNALS_EVERY,
-                        help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never "
-                             f"(default {SIGNALS_EVERY}; every step is in signals/controller_<i>.npz)")
+    parser.add_argument(
+        "--start-timeout", type=float, help="s for every process to be alive (default scenario.run.start_timeout)"
+    )
+    parser.add_argument(
+        "--signals-every",
+        type=int,
+        default=SIGNALS_EVERY,
+        help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never "
+        f"(default {SIGNALS_EVERY}; every step is in signals/controller_<i>.npz)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -70,15 +100,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def resolve_run_scenario(args) -> Scenario:
     """The scenario file, then the flags (one documented order)."""
-    sc = apply_overrides(load_scenario(args.scenario), controller=args.controller, duration=args.duration,
-                         dt=args.dt, switching=args.switching, delay=args.delay, clock=args.clock,
-                         memory=args.memory)
+    sc = apply_overrides(
+        load_scenario(args.scenario),
+        controller=args.controller,
+        duration=args.duration,
+        dt=args.dt,
+        switching=args.switching,
+        delay=args.delay,
+        clock=args.clock,
+        memory=args.memory,
+    )
     data = scenario_to_dict(sc)
-    for value, section, name in ((args.zenoh_topology, "zenoh", "topology"), (args.zenoh_port, "zenoh", "base_port"),
-                                 (args.sitl_port, "sitl", "base_port"), (args.setpoint, "controller", "setpoint"),
-                                 (args.vehicle_processes, "run", "vehicle_processes"),
-                                 (args.on_process_loss, "run", "on_process_loss"),
-                                 (args.start_timeout, "run", "start_timeout")):
+    for value, section, name in (
+        (args.zenoh_topology, "zenoh", "topology"),
+        (args.zenoh_port, "zenoh", "base_port"),
+        (args.sitl_port, "sitl", "base_port"),
+        (args.setpoint, "controller", "setpoint"),
+        (args.vehicle_processes, "run", "vehicle_processes"),
+        (args.on_process_loss, "run", "on_process_loss"),
+        (args.start_timeout, "run", "start_timeout"),
+    ):
         if value is not None:
             data.setdefault(section, {})[name] = value
     return parse_scenario(data)
@@ -121,13 +162,29 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
     if sc.run.vehicle_processes == "one":
         ids = ",".join(str(i) for i in sc.follower_ids)
         name = "vehicles"
-        specs.append(ProcessSpec(name, tuple(fomuav_argv("sitl", "--ids", ids, *sitl_common)), ldir / "vehicles.log",
-                                 (), wrap(name), finishes=False))
+        specs.append(
+            ProcessSpec(
+                name,
+                tuple(fomuav_argv("sitl", "--ids", ids, *sitl_common)),
+                ldir / "vehicles.log",
+                (),
+                wrap(name),
+                finishes=False,
+            )
+        )
     else:
         for i in sc.follower_ids:
             name = f"vehicle {i}"
-            specs.append(ProcessSpec(name, tuple(fomuav_argv("sitl", "--id", str(i), *sitl_common)),
-                                     ldir / f"vehicle_{i}.log", (), wrap(name), finishes=False))
+            specs.append(
+                ProcessSpec(
+                    name,
+                    tuple(fomuav_argv("sitl", "--id", str(i), *sitl_common)),
+                    ldir / f"vehicle_{i}.log",
+                    (),
+                    wrap(name),
+                    finishes=False,
+                )
+            )
     zen = ("--lease-ms", str(opt.lease_ms)) + (("--zenoh-config", opt.zenoh_config) if opt.zenoh_config else ())
     for lid in sc.leader_ids:
         name = f"leader {lid}"
@@ -135,8 +192,19 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
         specs.append(ProcessSpec(name, tuple(argv), ldir / f"leader_{lid}.log", (lid,), wrap(name)))
     for fid in sc.follower_ids:
         name = f"controller {fid}"
-        argv = fomuav_argv("controller", "--id", str(fid), "--scenario", str(scenario_file), "--out", str(sdir),
-                           "--signals-every", str(opt.signals_every), *zen, *opt.extra_controller_args)
+        argv = fomuav_argv(
+            "controller",
+            "--id",
+            str(fid),
+            "--scenario",
+            str(scenario_file),
+            "--out",
+            str(sdir),
+            "--signals-every",
+            str(opt.signals_every),
+            *zen,
+            *opt.extra_controller_args,
+        )
         specs.append(ProcessSpec(name, tuple(argv), ldir / f"controller_{fid}.log", (fid,), wrap(name)))
     return specs
 
@@ -148,7 +216,7 @@ def resolve_plant(spec: str) -> str:
         return spec
     if spec != "fmu":
         raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
-    from fmu.build import cached_fmu  # noqa: PLC0415 - only for FMU runs
+    from fomuav_link.fmu.build import cached_fmu
 
     return f"fmu:{cached_fmu()}"
 
@@ -160,10 +228,18 @@ def _grace_s(sc: Scenario) -> float:
     return max(sc.vehicle_of(i).setpoint_timeout for i in sc.follower_ids) + 0.5
 
 
-def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, progress=None,
-                    write_outputs: bool = True, plots: bool = True, csv: bool = True) -> DistributedRun:
+def run_distributed(
+    sc: Scenario,
+    out: Path,
+    opt: RunOptions = RunOptions(),
+    *,
+    progress=None,
+    write_outputs: bool = True,
+    plots: bool = True,
+    csv: bool = True,
+) -> DistributedRun:
     """Run ``sc`` as processes (see the module docstring) and write the run directory in ``out``."""
-    from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints  # noqa: PLC0415
+    from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints
 
     out = Path(out)
     for sub in ("vehicles", "signals", "logs"):
@@ -176,15 +252,27 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
     n_uav = len(sc.followers) + len(sc.leaders)
     steps = sc.clock.steps
     wall0 = time.monotonic()
-    info: dict = {"clock": sc.clock.mode, "plant": opt.plant, "zenoh_topology": z.topology,
-                  "vehicle_processes": sc.run.vehicle_processes, "processes": len(specs)}
+    info: dict = {
+        "clock": sc.clock.mode,
+        "plant": opt.plant,
+        "zenoh_topology": z.topology,
+        "vehicle_processes": sc.run.vehicle_processes,
+        "processes": len(specs),
+    }
     mon_ep = monitor_endpoints(z.host, z.base_port, n_uav, z.topology, lease_ms=opt.lease_ms)
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     on_progress = (lambda k: progress(k, steps)) if progress is not None else None
     with ZenohBus.open(z.run, mon_ep) as bus:
-        sup = Supervisor(specs, bus, policy=sc.run.on_process_loss, grace_s=_grace_s(sc), stall_s=opt.stall_s,
-                         env=opt.env, progress_uavs=sorted({sc.follower_ids[0], sc.follower_ids[-1]}),
-                         on_progress=on_progress)
+        sup = Supervisor(
+            specs,
+            bus,
+            policy=sc.run.on_process_loss,
+            grace_s=_grace_s(sc),
+            stall_s=opt.stall_s,
+            env=opt.env,
+            progress_uavs=sorted({sc.follower_ids[0], sc.follower_ids[-1]}),
+            on_progress=on_progress,
+        )
         with sup:
             sup.start()
             try:
@@ -211,10 +299,10 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
     (out / "processes.json").write_text(json.dumps(sres.to_dict(), indent=2) + "\n")
     result = metrics = None
     if write_outputs:
-        from fomuav_link.report import write_run_directory  # noqa: PLC0415
-        from fomuav_link.results import RunStatus  # noqa: PLC0415
+        from fomuav_link.report import write_run_directory
+        from fomuav_link.results import RunStatus
 
-        from .gather import collect_result, run_statistics  # noqa: PLC0415
+        from .gather import collect_result, run_statistics
 
         info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
         (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
@@ -232,7 +320,7 @@ def run_distributed(sc: Scenario, out: Path, opt: RunOptions = RunOptions(), *, 
 
 
 def main(args) -> int:
-    from fomuav_link._cli_sim import ProgressBar, default_out  # noqa: PLC0415 - the sim's own helpers
+    from fomuav_link._cli_sim import ProgressBar, default_out
 
     sc = resolve_run_scenario(args)
     resolve_plant(args.plant) if args.plant != "fmu" else None  # early ConfigError for bad specs
@@ -246,23 +334,30 @@ def main(args) -> int:
     if bar is not None and bar.enabled:
         sys.stderr.write("\n")
     rtf = run.result.info.get("real_time_factor") if run.result is not None and sc.clock.mode == "lockstep" else None
-    print(f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "
-          f"{sc.clock.mode}, {args.plant} plant): {s.status} after {s.elapsed_s:.1f} s wall"
-          + (f" (stepping at {rtf:.2f}x real time)" if rtf else "") + f", start-up {s.start_s:.1f} s")
+    print(
+        f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "
+        f"{sc.clock.mode}, {args.plant} plant): {s.status} after {s.elapsed_s:.1f} s wall"
+        + (f" (stepping at {rtf:.2f}x real time)" if rtf else "")
+        + f", start-up {s.start_s:.1f} s"
+    )
     if s.message:
         print(f"  {s.message}")
     if run.metrics is not None:
         m = run.metrics
-        print(f"  rms error {m.rms_error:.4g} m, convergence {m.convergence_time:.4g} s, "
-              f"steady hull distance {m.hull_distance_steady:.4g} m, max |u_xy| {m.max_u_horizontal_applied:.4g} N")
+        print(
+            f"  rms error {m.rms_error:.4g} m, convergence {m.convergence_time:.4g} s, "
+            f"steady hull distance {m.hull_distance_steady:.4g} m, max |u_xy| {m.max_u_horizontal_applied:.4g} N"
+        )
     tot = run.info.get("statistics", {}).get("totals", {})
     if sc.clock.mode == "realtime" and tot:
         jit = tot.get("step_jitter_s", {})
-        print(f"  real time: vehicle deadline misses (max over processes) {tot['vehicle_deadline_misses_max']}, "
-              f"late steps {tot['vehicle_late_steps_max']}; controller deadline misses {tot['deadline_misses']:.0f}, "
-              f"late neighbour samples {tot['late_neighbour_samples']:.0f}; step jitter p99 "
-              f"{1e3 * jit.get('p99', float('nan')):.2f} ms; zenoh latency p50 "
-              f"{1e3 * tot.get('latency_p50_s', float('nan')):.2f} ms, p99 {1e3 * tot.get('latency_p99_s', float('nan')):.2f} ms")
+        print(
+            f"  real time: vehicle deadline misses (max over processes) {tot['vehicle_deadline_misses_max']}, "
+            f"late steps {tot['vehicle_late_steps_max']}; controller deadline misses {tot['deadline_misses']:.0f}, "
+            f"late neighbour samples {tot['late_neighbour_samples']:.0f}; step jitter p99 "
+            f"{1e3 * jit.get('p99', float('nan')):.2f} ms; zenoh latency p50 "
+            f"{1e3 * tot.get('latency_p50_s', float('nan')):.2f} ms, p99 {1e3 * tot.get('latency_p99_s', float('nan')):.2f} ms"
+        )
     print(f"  run directory: {out}")
     if s.status == "interrupted":
         return 130

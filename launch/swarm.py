@@ -27,8 +27,16 @@ def with_fields(sc: Scenario, **sections: dict) -> Scenario:
     return parse_scenario(data)
 
 
-def swarm_scenario(n_followers: int, n_leaders: int = 2, *, dt: float = 0.01, duration: float = 60.0,
-                   plant_substeps: int | None = None, delay: float | None = None, name: str | None = None) -> Scenario:
+def swarm_scenario(
+    n_followers: int,
+    n_leaders: int = 2,
+    *,
+    dt: float = 0.01,
+    duration: float = 60.0,
+    plant_substeps: int | None = None,
+    delay: float | None = None,
+    name: str | None = None,
+) -> Scenario:
     """Example 2 scaled to ``n_followers`` followers and ``n_leaders`` leaders (see the module doc)."""
     if n_followers < 1 or n_leaders < 1:
         raise ValueError(f"n_followers, n_leaders: need at least one of each, got {n_followers}, {n_leaders}")
@@ -44,8 +52,11 @@ def swarm_scenario(n_followers: int, n_leaders: int = 2, *, dt: float = 0.01, du
         base["network"]["delay"] = delay
     vehicle = base["vehicle"]
     base["followers"] = [
-        {"id": i, "x0": [-6.0 + 0.5 * (i + 1) * 10 / n_followers, 3.0 - 0.3 * (i + 1) * 10 / n_followers, 1.0],
-         "vehicle": vehicle}
+        {
+            "id": i,
+            "x0": [-6.0 + 0.5 * (i + 1) * 10 / n_followers, 3.0 - 0.3 * (i + 1) * 10 / n_followers, 1.0],
+            "vehicle": vehicle,
+        }
         for i in range(n_followers)
     ]
     traj = base["leaders"][0]["trajectory"]

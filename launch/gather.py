@@ -42,10 +42,16 @@ def _fit(arr: np.ndarray | None, n: int, shape: tuple[int, ...], dtype=np.float6
     return out
 
 
-def collect_result(sc: Scenario, vehicles_dir: Path, signals_dir: Path, status: RunStatus | str,
-                   message: str = "", info: dict | None = None) -> RunResult:
+def collect_result(
+    sc: Scenario,
+    vehicles_dir: Path,
+    signals_dir: Path,
+    status: RunStatus | str,
+    message: str = "",
+    info: dict | None = None,
+) -> RunResult:
     """The RunResult of a distributed run from its logs (see the module docstring)."""
-    from fomuav_link.sim import make_leaders, network_series  # noqa: PLC0415
+    from fomuav_link.sim import make_leaders, network_series
 
     fids, lids = sc.follower_ids, sc.leader_ids
     veh = {i: load_npz(Path(vehicles_dir) / f"vehicle_{i}.npz") for i in fids}
@@ -55,7 +61,7 @@ def collect_result(sc: Scenario, vehicles_dir: Path, signals_dir: Path, status: 
         raise FileNotFoundError(f"vehicle logs missing for vehicles {missing} in {vehicles_dir}")
     K = min(v["t"].shape[0] for v in veh.values()) - 1
     K1 = K + 1
-    nf, nl = len(fids), len(lids)
+    nl = len(lids)
     x = np.stack([_fit(veh[i]["x"], K1, (3,)) for i in fids], axis=1)
     v = np.stack([_fit(veh[i]["v"], K1, (3,)) for i in fids], axis=1)
     m_true = np.stack([_fit(veh[i]["m_true"], K1, ()) for i in fids], axis=1)
@@ -90,9 +96,26 @@ def collect_result(sc: Scenario, vehicles_dir: Path, signals_dir: Path, status: 
     info["missing_controller_logs"] = [int(i) for i in fids if ctl[i] is None]
     info["leaders_recomputed"] = [int(lids[c]) for c in recompute]
     return RunResult(
-        scenario=sc, status=RunStatus(status), t=np.arange(K1) * sc.clock.dt, x=x, v=v, e=e, ev=ev,
-        hull_distance=hull, target=target, m_true=m_true, x_leaders=xl, v_leaders=vl, s=s, m_hat=m_hat,
-        nn=nn, u_c=u_c, u_applied=u_applied, saturated=saturated, message=message, info=info,
+        scenario=sc,
+        status=RunStatus(status),
+        t=np.arange(K1) * sc.clock.dt,
+        x=x,
+        v=v,
+        e=e,
+        ev=ev,
+        hull_distance=hull,
+        target=target,
+        m_true=m_true,
+        x_leaders=xl,
+        v_leaders=vl,
+        s=s,
+        m_hat=m_hat,
+        nn=nn,
+        u_c=u_c,
+        u_applied=u_applied,
+        saturated=saturated,
+        message=message,
+        info=info,
     )
 
 
@@ -100,8 +123,12 @@ def _pct(a: np.ndarray) -> dict:
     a = a[np.isfinite(a)]
     if a.size == 0:
         return {}
-    return {"mean": float(a.mean()), "p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
-            "max": float(a.max())}
+    return {
+        "mean": float(a.mean()),
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
 
 
 def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
@@ -110,7 +137,7 @@ def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
     transport latency (s); per vehicle process late steps and deadline misses; step-interval
     jitter (|interval - dt| of the followers' telemetry arrivals, s); the stepping wall time (first
     follower at step 0 to last follower at the final step, s) and its real-time factor."""
-    import json  # noqa: PLC0415
+    import json
 
     out: dict = {"followers": {}, "vehicles": {}}
     intervals = []
@@ -124,10 +151,24 @@ def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
             first.append(d["step_wall"][0])
             last.append(d["step_wall"][-1])
         st = json.loads(str(d["stats_json"]))
-        out["followers"][int(i)] = {k: st.get(k) for k in (
-            "status", "steps_done", "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses",
-            "late_neighbour_samples", "callback_errors", "inbox_gaps", "batch_size", "latency", "cpu_start_s",
-            "cpu_s")}
+        out["followers"][int(i)] = {
+            k: st.get(k)
+            for k in (
+                "status",
+                "steps_done",
+                "wait_vehicle_s",
+                "wait_neighbours_s",
+                "compute_s",
+                "deadline_misses",
+                "late_neighbour_samples",
+                "callback_errors",
+                "inbox_gaps",
+                "batch_size",
+                "latency",
+                "cpu_start_s",
+                "cpu_s",
+            )
+        }
         w = d["step_wall"]
         intervals.append(np.diff(w[np.isfinite(w)]))
         if st.get("latency"):
@@ -136,13 +177,32 @@ def run_statistics(sc: Scenario, vehicles_dir: Path, signals_dir: Path) -> dict:
         p = Path(vehicles_dir) / f"vehicle_{i}_summary.json"
         if p.exists():
             v = json.loads(p.read_text())
-            out["vehicles"][int(i)] = {k: v.get(k) for k in (
-                "steps_done", "late_steps", "deadline_misses", "failsafe_entries", "failsafe_steps",
-                "rejected_total", "setpoints_accepted")}
+            out["vehicles"][int(i)] = {
+                k: v.get(k)
+                for k in (
+                    "steps_done",
+                    "late_steps",
+                    "deadline_misses",
+                    "failsafe_entries",
+                    "failsafe_steps",
+                    "rejected_total",
+                    "setpoints_accepted",
+                )
+            }
     fol = out["followers"].values()
-    tot = {k: float(sum((f.get(k) or 0) for f in fol)) for k in (
-        "wait_vehicle_s", "wait_neighbours_s", "compute_s", "deadline_misses", "late_neighbour_samples",
-        "callback_errors", "cpu_start_s", "cpu_s")}
+    tot = {
+        k: float(sum((f.get(k) or 0) for f in fol))
+        for k in (
+            "wait_vehicle_s",
+            "wait_neighbours_s",
+            "compute_s",
+            "deadline_misses",
+            "late_neighbour_samples",
+            "callback_errors",
+            "cpu_start_s",
+            "cpu_s",
+        )
+    }
     tot["followers_cpu_stepping_s"] = tot.pop("cpu_s") - tot.pop("cpu_start_s")
     if intervals:
         iv = np.concatenate(intervals)

@@ -134,9 +134,16 @@ class SupervisionResult:
             "lost": self.lost,
             "processes": [
                 {
-                    "name": o.name, "pid": o.pid, "log": o.log, "returncode": o.returncode, "status": o.status,
-                    "lost": o.lost, "reason": o.reason, "detected_by": o.detected_by,
-                    "detected_at": o.detected_at, "exited_at": o.exited_at,
+                    "name": o.name,
+                    "pid": o.pid,
+                    "log": o.log,
+                    "returncode": o.returncode,
+                    "status": o.status,
+                    "lost": o.lost,
+                    "reason": o.reason,
+                    "detected_by": o.detected_by,
+                    "detected_at": o.detected_at,
+                    "exited_at": o.exited_at,
                 }
                 for o in self.outcomes
             ],
@@ -221,7 +228,7 @@ class Supervisor:
 
     def start(self) -> None:
         """Watch liveliness, install SIGINT/SIGTERM forwarding, spawn every process."""
-        from fomuav_link.transport.bus import StateInbox  # noqa: PLC0415
+        from fomuav_link.transport.bus import StateInbox
 
         self.bus.watch_alive(self._on_alive)
         self.bus.watch_done(self._on_done)
@@ -234,11 +241,15 @@ class Supervisor:
                 self._old_handlers[sig] = signal.signal(sig, self._on_signal)
         for idx, spec in enumerate(self.specs):
             spec.log.parent.mkdir(parents=True, exist_ok=True)
-            fh = open(spec.log, "w")  # noqa: SIM115 - closed in close()
+            fh = open(spec.log, "w")
             self._logs.append(fh)
             proc = subprocess.Popen(
-                [*spec.prefix, *spec.argv], stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                process_group=0, env=self.env,
+                [*spec.prefix, *spec.argv],
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                process_group=0,
+                env=self.env,
             )
             self._procs.append(proc)
             if self.sched_batch:
@@ -286,7 +297,6 @@ class Supervisor:
                     lost.append(idx)
         return lost
 
-
     def _drain(self, timeout: float) -> list[int]:
         lost = []
         try:
@@ -319,7 +329,7 @@ class Supervisor:
     def wait_alive(self, timeout: float) -> float:
         """Block until every UAV token is present (s taken); raises ProcessLost naming the missing
         or dead processes."""
-        from fomuav_link.errors import ProcessLost  # noqa: PLC0415
+        from fomuav_link.errors import ProcessLost
 
         t0 = time.monotonic()
         want = set(self._owner)
@@ -363,7 +373,8 @@ class Supervisor:
             # every finishing process has exited: with status 0, or lost (already counted)
             finishing_done = all(
                 p.poll() is not None and (p.poll() == 0 or o.lost)
-                for s, p, o in zip(self.specs, self._procs, self._outcomes) if s.finishes
+                for s, p, o in zip(self.specs, self._procs, self._outcomes)
+                if s.finishes
             )
             new += self._poll_children(run_over=finishing_done)
             for idx in new:
@@ -395,8 +406,10 @@ class Supervisor:
             if self._inbox is not None and now - self._progress_at > self.stall_s:
                 waiting = [s.name for s, p in zip(self.specs, self._procs) if s.finishes and p.poll() is None]
                 status = "timeout"
-                message = (f"no progress for {self.stall_s:.0f} s at step {self._progress} of {total_steps}; "
-                           f"still running: {', '.join(waiting)}")
+                message = (
+                    f"no progress for {self.stall_s:.0f} s at step {self._progress} of {total_steps}; "
+                    f"still running: {', '.join(waiting)}"
+                )
                 break
         elapsed = time.monotonic() - t0
         return SupervisionResult(status, message, self._outcomes, elapsed, [self.specs[i].name for i in lost_idx])
@@ -446,4 +459,3 @@ class Supervisor:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
