@@ -30,7 +30,6 @@ step's telemetry was read (s since the Unix epoch), counters in ``stats_json``; 
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -42,30 +41,22 @@ from fomuav_link.control import make_controller
 from fomuav_link.errors import NumericalError, ProcessLost
 from fomuav_link.network import DelayedHistory, Topology, containment_errors, query_time
 from fomuav_link.scenario import Scenario
+from fomuav_link.timebase import delay_steps
 from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
 
 from .process import StopRequested, outgoing_delays, receivers_of
-from .vehicle_link import SIGNALS_EVERY, VehicleLink
+from .vehicle_client import SIGNALS_EVERY, VehicleClient
 
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
 _T_IMPORT = time.time()
 
 
-def _lag_steps(dt: float, delay_s: float) -> int:
-    """``m`` when ``delay/dt`` is (within 1e-9 of) a whole ``m``, else ``floor(delay/dt)``."""
-    steps = delay_s / dt
-    m = round(steps)
-    if abs(steps - m) <= 1e-9 * max(1.0, abs(steps)):
-        return int(m)
-    return math.floor(steps)
-
-
 def needed_step(k: int, dt: float, delay_s: float) -> int:
     """The newest neighbour step a receiver at step ``k`` needs for delay ``delay_s``:
-    ``k - m`` when ``delay/dt`` is (within 1e-9 of) a whole ``m``, else ``k - floor(delay/dt)``
-    (the later sample of the interpolation); never below 0."""
-    return max(0, k - _lag_steps(dt, delay_s))
+    ``k - delay_steps(delay_s, dt).lag`` (the sample itself, or the later sample of the
+    interpolation); never below 0."""
+    return max(0, k - delay_steps(delay_s, dt).lag)
 
 
 class NeighbourFeed:
@@ -82,10 +73,8 @@ class NeighbourFeed:
 
     def __init__(self, dt: float, delay_s: float):
         self.dt, self.delay_s = float(dt), float(delay_s)
-        steps = delay_s / dt
-        m = round(steps)
-        self.exact = abs(steps - m) <= 1e-9 * max(1.0, abs(steps))
-        self.m = int(m)
+        d = delay_steps(delay_s, dt)
+        self.exact, self.m = d.exact, d.lag
         self._buf = np.empty(0, dtype=STATE_DTYPE)
         self._hist = None if self.exact else DelayedHistory(dt, delay_s + 4 * dt)
 
@@ -155,7 +144,7 @@ class Follower:
         scenario: the resolved scenario.
         uav: this follower's global id.
         bus: an open state bus (zenoh session) of this process.
-        link: the (unopened) :class:`VehicleLink` to its vehicle.
+        link: the (unopened) :class:`VehicleClient` to its vehicle.
         out_dir: where ``controller_<uav>.npz`` goes.
         hold_lost: ``continue`` policy: a lost neighbour's last sample stands for later steps.
         start_timeout: s to reach the vehicle and see every receiver alive.
@@ -169,7 +158,7 @@ class Follower:
         scenario: Scenario,
         uav: int,
         bus,
-        link: VehicleLink,
+        link: VehicleClient,
         out_dir: Path,
         *,
         hold_lost: bool = False,
@@ -253,7 +242,7 @@ class Follower:
             st.status = "running"
             leader_sign = ctrl.leader_sign
             weights = [np.float64(ln.weight) for ln in links]
-            lags = [(ln.sender, _lag_steps(dt, ln.delay_s)) for ln in links]  # needed_step, per step
+            lags = [(ln.sender, delay_steps(ln.delay_s, dt).lag) for ln in links]  # needed_step, per step
             k = k_ctrl = 0
             while k <= steps:
                 t0 = time.monotonic()

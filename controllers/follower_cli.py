@@ -21,7 +21,7 @@ from .process import (
     open_uav_bus,
     set_batch_scheduling,
 )
-from .vehicle_link import SIGNALS_EVERY, VehicleLink
+from .vehicle_client import SIGNALS_EVERY, VehicleClient
 
 __all__ = ["add_arguments", "main"]
 
@@ -61,7 +61,7 @@ def main(args) -> int:
         )
     veh = sc.vehicle_of(args.id)
     key = bytes.fromhex(sc.sitl.signing_key) if sc.sitl.signing_key else None
-    link = VehicleLink(
+    link = VehicleClient(
         args.id,
         (sc.sitl.host, sc.sitl.base_port + args.id),
         sc.clock.dt,

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from .errors import ScenarioError
+from .timebase import whole_ratio
 
 __all__ = [
     "Scenario",
@@ -107,11 +108,10 @@ class ClockSpec:
         _require(
             math.isfinite(self.duration) and self.duration > 0, f"{path}.duration", f"must be > 0, got {self.duration}"
         )
-        ratio = self.duration / self.dt
         _require(
-            abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio),
+            whole_ratio(self.duration, self.dt) is not None,
             f"{path}.duration",
-            f"must be a whole number of control steps dt={self.dt} (duration/dt = {ratio})",
+            f"must be a whole number of control steps dt={self.dt} (duration/dt = {self.duration / self.dt})",
         )
 
 

@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from fomuav_link.controllers.vehicle_link import SIGNALS_EVERY
+from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
 
 from fomuav_link.errors import ConfigError, ProcessLost
 from fomuav_link.scenario import (

@@ -7,7 +7,7 @@ See ``sitl/README.md`` for ports, messages, modes and counters, and docs/ARCHITE
 from .emulator import Emulator, EmulatorConfig, EmulatorResult, ExitStatus
 from .setpoints import MAX_FORCE_N, SetpointDecoder
 from .telemetry import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
-from .vehicle import VEHICLE_REJECT_REASONS, VehicleLink, VehicleParams
+from .vehicle import VEHICLE_REJECT_REASONS, VehicleEndpoint, VehicleParams
 
 __all__ = [
     "Emulator",
@@ -19,6 +19,6 @@ __all__ = [
     "CUSTOM_MODE_OFFBOARD",
     "CUSTOM_MODE_FAILSAFE",
     "VEHICLE_REJECT_REASONS",
-    "VehicleLink",
+    "VehicleEndpoint",
     "VehicleParams",
 ]

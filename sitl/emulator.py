@@ -1,28 +1,18 @@
 """The plant emulator: one process hosting one or several vehicles stepped together.
 
-One vectorised plant (:class:`fomuav_link.model.plant.FractionalPlant`, or anything with its
-``reset``/``step`` contract such as ``fmu.plant.FMUPlant``) carries every vehicle of the process;
-each vehicle has its own MAVLink endpoint (:class:`sitl.vehicle.VehicleLink`). A single
-``select`` loop serves all sockets (never busy-waits), and the clock decides when to step
-(docs/ARCHITECTURE.md, "Lockstep protocol"):
+One vectorised plant (anything with the :class:`fomuav_link.model.plant.Plant` contract: the
+core's ``FractionalPlant`` or ``fomuav_link.fmu.plant.FMUPlant``) carries every vehicle of the
+process; each vehicle has its own MAVLink endpoint (:class:`.vehicle.VehicleEndpoint`). A single
+``select`` loop serves all sockets (never busy-waits); the clock object (:mod:`.clock`,
+``lockstep`` or ``realtime``) decides when to step (docs/ARCHITECTURE.md, "Lockstep protocol").
+At ``k = steps`` the vehicles stop stepping and keep answering. Time does not advance before
+every vehicle of the process has been armed once (disarmed vehicles have not taken off; a
+vehicle disarmed later is stepped with zero thrust).
 
-- ``lockstep``: at step ``k`` each vehicle has sent its telemetry stamped ``round(k dt 1000)`` ms
-  and re-sends it every ``resend_interval`` s of wall time while waiting. The plant steps
-  ``k -> k+1`` once every armed, non-failsafe vehicle holds a setpoint stamped for ``k``. A vehicle
-  whose setpoint has not come ``sitl.lockstep_timeout`` s (wall) after the step began enters the
-  failsafe (hover thrust ``m_u g e3``) and stops holding the barrier; when no vehicle holds it the
-  process steps at the wall-clock rate. Time does not advance before every vehicle of the
-  process has been armed once (disarmed vehicles have not taken off; a vehicle disarmed later is
-  stepped with zero thrust).
-- ``realtime``: step ``k -> k+1`` is due at wall time ``t0 + (k+1) dt`` with each vehicle's newest
-  setpoint; a step begun more than ``dt/10`` late counts as late, more than ``dt`` late as a
-  deadline miss (the loop then catches up). The failsafe timeout counts simulated time since the
-  newest setpoint.
-
-At ``k = steps`` the vehicles stop stepping and keep answering. Outputs (``log_dir``): one
-``vehicle_<i>.tlog`` per vehicle (every frame in and out; lockstep timestamps are
-:data:`~fomuav_link.transport.tlog.LOCKSTEP_EPOCH_US` + simulated time), and at the end or on
-SIGINT/SIGTERM ``vehicle_<i>.npz`` and ``vehicle_<i>_summary.json`` (:mod:`sitl.recorder`).
+Outputs (``log_dir``): one ``vehicle_<i>.tlog`` per vehicle (every frame in and out; timestamps
+from the clock: lockstep logs are :data:`~fomuav_link.transport.tlog.LOCKSTEP_EPOCH_US` +
+simulated time), and at the end or on SIGINT/SIGTERM ``vehicle_<i>.npz`` and
+``vehicle_<i>_summary.json`` (:mod:`.recorder`).
 """
 
 from __future__ import annotations
@@ -40,12 +30,14 @@ import numpy as np
 
 from fomuav_link.errors import ConfigError, NumericalError
 from fomuav_link.scenario import Scenario
+from fomuav_link.timebase import whole_ratio
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
+from .clock import CLOCK_KINDS, Clock, make_clock
 from .recorder import Recorder
 from .telemetry import VehicleSnapshot
-from .vehicle import VehicleLink, VehicleParams
+from .vehicle import VehicleEndpoint, VehicleParams
 
 __all__ = ["EmulatorConfig", "ExitStatus", "EmulatorResult", "Emulator"]
 
@@ -75,12 +67,11 @@ class EmulatorConfig:
         """Raise ConfigError naming the offending field."""
         if not self.vehicle_ids:
             raise ConfigError("vehicle_ids: need at least one vehicle id")
-        if self.clock not in ("lockstep", "realtime"):
-            raise ConfigError(f"clock: must be 'lockstep' or 'realtime', got {self.clock!r}")
+        if self.clock not in CLOCK_KINDS:
+            raise ConfigError(f"clock: must be one of {CLOCK_KINDS}, got {self.clock!r}")
         if self.steps < 1:
             raise ConfigError(f"steps: must be >= 1, got {self.steps}")
-        dt_ms = self.scenario.clock.dt * 1000.0
-        if self.clock == "lockstep" and abs(dt_ms - round(dt_ms)) > 1e-9 * max(1.0, dt_ms):
+        if self.clock == "lockstep" and whole_ratio(self.scenario.clock.dt, 1e-3) is None:
             raise ConfigError(
                 f"clock.dt: lockstep needs a whole number of milliseconds (time_boot_ms), got {self.scenario.clock.dt} s"
             )
@@ -119,10 +110,8 @@ class Emulator:
         self.dt = sc.clock.dt
         self.lockstep = config.clock == "lockstep"
         self.k = 0
-        self.late_steps = 0
-        self.deadline_misses = 0
         self._stop = False
-        self.links: list[VehicleLink] = []
+        self.vehicles: list[VehicleEndpoint] = []
         for vid in config.vehicle_ids:
             veh = sc.vehicle_of(vid)
             params = VehicleParams(
@@ -145,23 +134,20 @@ class Emulator:
                 tlog=TlogWriter(Path(config.log_dir) / f"vehicle_{vid}.tlog"),
                 clock_us=self._clock_us,
             )
-            self.links.append(VehicleLink(params, ep))
+            self.vehicles.append(VehicleEndpoint(params, ep))
         # lockstep: simulated time stands still while a vehicle waits, so the failsafe needs a
         # wall-clock timeout, longer than setpoint_timeout (a loaded machine stalls processes)
-        self.timeouts = np.array(
-            [
-                sc.sitl.lockstep_timeout if self.lockstep else sc.vehicle_of(vid).setpoint_timeout
-                for vid in config.vehicle_ids
-            ]
-        )
-        self.recorder = Recorder(len(self.links), config.steps, self.dt)
+        timeouts = [
+            sc.sitl.lockstep_timeout if self.lockstep else sc.vehicle_of(vid).setpoint_timeout
+            for vid in config.vehicle_ids
+        ]
+        self.clock: Clock = make_clock(config.clock, self.dt, timeouts)
+        self.recorder = Recorder(len(self.vehicles), config.steps, self.dt)
 
     # ----------------------------------------------------------------- clocks
 
     def _clock_us(self) -> int:
-        if self.lockstep:
-            return LOCKSTEP_EPOCH_US + int(round(self.k * self.dt * 1e6))
-        return time.time_ns() // 1000
+        return self.clock.stamp_us(self.k)
 
     def stop(self) -> None:
         """Ask the loop to end (safe from a signal handler)."""
@@ -173,7 +159,7 @@ class Emulator:
         """Open the endpoints, serve and step until stopped; always writes the logs."""
         status, message = ExitStatus.STOPPED, ""
         with ExitStack() as stack:
-            for link in self.links:
+            for link in self.vehicles:
                 stack.enter_context(link.ep)
             wake_r, wake_w = socket.socketpair()
             stack.callback(wake_r.close)
@@ -186,14 +172,14 @@ class Emulator:
                 self._loop(wake_r)
             except NumericalError as exc:
                 status, message = ExitStatus.DIVERGED, str(exc)
-                for link in self.links:
+                for link in self.vehicles:
                     link.status(2, "plant diverged; stopped")
             finally:
                 self.write_outputs()
                 close = getattr(self.plant, "close", None)
                 if close is not None:
                     close()
-        return EmulatorResult(status, self.k, self.late_steps, self.deadline_misses, message)
+        return EmulatorResult(status, self.k, self.clock.late_steps, self.clock.deadline_misses, message)
 
     def _install_signals(self, stack: ExitStack, wake_w: socket.socket) -> None:
         def handler(signum, frame):
@@ -206,7 +192,7 @@ class Emulator:
         stack.callback(signal.set_wakeup_fd, old_fd)
 
     def _snapshot(self, row: int, out, k: int, u_applied) -> VehicleSnapshot:
-        link = self.links[row]
+        link = self.vehicles[row]
         return VehicleSnapshot(
             k=k,
             time_boot_ms=link.time_boot_ms(k),
@@ -219,9 +205,8 @@ class Emulator:
         )
 
     def _enter_step(self, out, now: float) -> None:
-        for row, link in enumerate(self.links):
-            link.begin_step(self._snapshot(row, out, self.k, out.u_applied))
-        self._step_began = now
+        for row, vehicle in enumerate(self.vehicles):
+            vehicle.begin_step(self._snapshot(row, out, self.k, out.u_applied))
         self._last_send = now
 
     def _loop(self, wake_r: socket.socket) -> None:
@@ -229,30 +214,17 @@ class Emulator:
         self.recorder.initial(out)
         now = time.monotonic()
         self._enter_step(out, now)
-        fds = {link.ep.fileno(): link for link in self.links}
-        readers = [wake_r, *[link.ep._require() for link in self.links]]
+        clock, vehicles, steps = self.clock, self.vehicles, self.cfg.steps
+        fds = {v.ep.fileno(): v for v in vehicles}
+        readers = [wake_r, *[v.ep._require() for v in vehicles]]
         started = False
-        last_step_wall = now
-        t0 = now
         next_housekeeping = now
-        steps = self.cfg.steps
         resend = self.cfg.resend_interval
         while not self._stop:
-            # ---- how long may we sleep?
-            deadline = self._last_send + resend
-            if next_housekeeping < deadline:
-                deadline = next_housekeeping
+            deadline = min(self._last_send + resend, next_housekeeping)
             if started and self.k < steps:
-                if self.lockstep:
-                    holders = [i for i, ln in enumerate(self.links) if ln.holds_barrier and ln.pending is None]
-                    if holders:
-                        deadline = min(deadline, self._step_began + float(self.timeouts[holders].min()))
-                    if not any(ln.holds_barrier for ln in self.links):
-                        deadline = min(deadline, last_step_wall + self.dt)
-                else:
-                    deadline = min(deadline, t0 + (self.k + 1) * self.dt)
-            timeout = max(0.0, deadline - time.monotonic())
-            ready, _, _ = select.select(readers, [], [], timeout)
+                deadline = min(deadline, clock.wake_at(self.k, vehicles))
+            ready, _, _ = select.select(readers, [], [], max(0.0, deadline - time.monotonic()))
             now = time.monotonic()
             for sock in ready:
                 if sock is wake_r:
@@ -261,61 +233,38 @@ class Emulator:
                     except BlockingIOError:
                         pass
                     continue
-                link = fds[sock.fileno()]
-                link.handle(link.ep.receive(now=now), self.k, finished=self.k >= steps)
+                vehicle = fds[sock.fileno()]
+                vehicle.handle(vehicle.ep.receive(now=now), self.k, finished=self.k >= steps)
             if self._stop:
                 break
             if now >= next_housekeeping:
-                for link in self.links:
-                    link.housekeeping(now)
+                for vehicle in vehicles:
+                    vehicle.housekeeping(now)
                 next_housekeeping = now + 0.25
-            if not started:
-                if all(ln.armed for ln in self.links):
-                    started = True
-                    self._step_began = last_step_wall = t0 = now
-                    for ln in self.links:
-                        ln.latest_k = self.k
+            if not started and all(v.armed for v in vehicles):
+                started = True
+                clock.start(now)
+                for vehicle in vehicles:
+                    vehicle.latest_k = self.k
             stepped = False
-            if started and self.k < steps:
-                if self.lockstep:
-                    for i, ln in enumerate(self.links):
-                        if ln.holds_barrier and ln.pending is None and now - self._step_began >= self.timeouts[i]:
-                            ln.enter_failsafe(f"no setpoint for {self.timeouts[i]:g} s")
-                    holders = [ln for ln in self.links if ln.holds_barrier]
-                    if holders:
-                        go = all(ln.pending is not None for ln in holders)
-                    else:
-                        go = now - last_step_wall >= self.dt
-                else:
-                    due = t0 + (self.k + 1) * self.dt
-                    go = now >= due
-                    if go:
-                        lag = now - due
-                        if lag > 0.1 * self.dt:
-                            self.late_steps += 1
-                        if lag > self.dt:
-                            self.deadline_misses += 1
-                        for i, ln in enumerate(self.links):
-                            if ln.holds_barrier and (self.k - ln.latest_k) * self.dt >= self.timeouts[i]:
-                                ln.enter_failsafe(f"no setpoint for {self.timeouts[i]:g} s")
-                if go:
-                    out = self._step()
-                    last_step_wall = now
-                    self._enter_step(out, now)
-                    stepped = True
-                    if self.k == steps:
-                        self.write_outputs()
+            if started and self.k < steps and clock.ready(self.k, vehicles, now):
+                out = self._step()
+                clock.stepped(now)
+                self._enter_step(out, now)
+                stepped = True
+                if self.k == steps:
+                    self.write_outputs()
             if not stepped and now - self._last_send >= resend:
-                for link in self.links:
-                    link.send_telemetry(full=True)
+                for vehicle in vehicles:
+                    vehicle.send_telemetry(full=True)
                 self._last_send = now
 
     def _step(self):
         k = self.k
-        u = np.empty((len(self.links), 3))
-        fs = np.empty(len(self.links), dtype=bool)
-        armed = np.empty(len(self.links), dtype=bool)
-        for row, link in enumerate(self.links):
+        u = np.empty((len(self.vehicles), 3))
+        fs = np.empty(len(self.vehicles), dtype=bool)
+        armed = np.empty(len(self.vehicles), dtype=bool)
+        for row, link in enumerate(self.vehicles):
             fs[row] = link.failsafe and link.armed
             armed[row] = link.armed
             u[row] = link.command_force()
@@ -328,7 +277,7 @@ class Emulator:
 
     def summary(self, row: int) -> dict:
         """Counters of vehicle ``row`` (the JSON summary)."""
-        link = self.links[row]
+        link = self.vehicles[row]
         ep = link.ep
         return {
             "vehicle_id": link.p.vehicle_id,
@@ -345,8 +294,8 @@ class Emulator:
             "setpoints_replaced": link.setpoints_replaced,
             "failsafe_entries": link.failsafe_entries,
             "failsafe_steps": link.failsafe_steps,
-            "late_steps": self.late_steps,
-            "deadline_misses": self.deadline_misses,
+            "late_steps": self.clock.late_steps,
+            "deadline_misses": self.clock.deadline_misses,
             "peers": {f"{h}:{p}": n for (h, p), n in ep.peers_seen.items()},
             "peers_dropped": ep.peers_dropped,
             "frames_in": ep.frames_in,
@@ -359,5 +308,5 @@ class Emulator:
     def write_outputs(self) -> None:
         """Write every vehicle's npz and JSON summary (again: the newest state wins)."""
         log_dir = Path(self.cfg.log_dir)
-        for row, link in enumerate(self.links):
+        for row, link in enumerate(self.vehicles):
             self.recorder.write(log_dir, row, link.p.vehicle_id, self.summary(row))

@@ -1,6 +1,6 @@
 """One SITL vehicle's MAVLink side: commands, setpoints, failsafe flag, telemetry streams.
 
-A :class:`VehicleLink` owns one :class:`~fomuav_link.transport.mavlink_endpoint.MavlinkEndpoint`
+A :class:`VehicleEndpoint` owns one :class:`~fomuav_link.transport.mavlink_endpoint.MavlinkEndpoint`
 (system id ``vehicle_id + 1``, component 1) but no physics and no clock: the emulator
 (:mod:`sitl.emulator`) tells it the current step, hands it what the socket received, asks it for
 the commanded force and tells it what the plant did. Everything it refuses is counted in
@@ -30,13 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
 
 from . import telemetry as tm
 from .setpoints import SetpointDecoder
 
-__all__ = ["VehicleParams", "VehicleLink", "VEHICLE_REJECT_REASONS"]
+__all__ = ["VehicleParams", "VehicleEndpoint", "VEHICLE_REJECT_REASONS"]
 
 VEHICLE_REJECT_REASONS = (
     "wrong_target",
@@ -89,7 +90,7 @@ class VehicleParams:
         return self.vehicle_id + 1
 
 
-class VehicleLink:
+class VehicleEndpoint:
     """The MAVLink state machine of one vehicle (see the module docstring)."""
 
     def __init__(self, params: VehicleParams, endpoint: MavlinkEndpoint):
@@ -123,7 +124,7 @@ class VehicleLink:
         return max(1, int(round(seconds / self.p.dt)))
 
     def time_boot_ms(self, k: int) -> int:
-        return int(round(k * self.p.dt * 1000.0))
+        return time_boot_ms(k, self.p.dt)
 
     def _targets_us(self, target_system: int, target_component: int) -> bool:
         return target_system in (0, self.p.system_id) and target_component in (0, 1)

@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from fomuav_link.timebase import delay_steps
+
 from ..errors import ConfigError, NumericalError
 
 __all__ = ["interpolate", "query_time", "DelayedHistory", "HistoryRing"]
@@ -46,14 +48,13 @@ def interpolate(t_query, t_a, x_a, t_b, x_b) -> np.ndarray:
     return np.where((tq == ta)[..., None], xa, np.where((tq == tb)[..., None], xb, mixed))
 
 
-def query_time(k: int, dt: float, delay_s: float, rel_tol: float = 1e-9) -> float:
+def query_time(k: int, dt: float, delay_s: float) -> float:
     """The time ``k * dt - delay_s`` at which a receiver at step ``k`` evaluates a neighbour, s.
-    When ``delay_s / dt`` is within ``rel_tol`` of a whole number ``m``, it is ``(k - m) * dt``
-    exactly (the neighbour's sample ``k - m``, no interpolation)."""
-    steps = delay_s / dt
-    m = round(steps)
-    if abs(steps - m) <= rel_tol * max(1.0, abs(steps)):
-        return (k - m) * dt
+    When the delay is a whole number ``m`` of steps (:func:`~fomuav_link.timebase.delay_steps`),
+    it is ``(k - m) * dt`` exactly (the neighbour's sample ``k - m``, no interpolation)."""
+    d = delay_steps(delay_s, dt)
+    if d.exact:
+        return (k - d.lag) * dt
     return k * dt - delay_s
 
 

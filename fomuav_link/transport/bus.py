@@ -40,6 +40,8 @@ from typing import Protocol
 
 import numpy as np
 
+from fomuav_link.timebase import delay_steps
+
 from ..errors import ConfigError, ProcessLost
 
 __all__ = [
@@ -149,9 +151,10 @@ def batch_size_for(delays_s: Iterable[float], dt: float) -> int:
 
     A receiver at step ``k`` needs the sender's step ``k - floor(tau/dt)`` while the sender,
     at the same step, may hold up to ``size - 1`` unpublished records; so
-    ``size = max(1, min floor(tau/dt))`` over the sender's outgoing link delays (1 without links).
+    ``size = max(1, min lag)`` over the sender's outgoing link delays (1 without links), with
+    the lag of :func:`~fomuav_link.timebase.delay_steps`, the one the receivers use.
     """
-    steps = [int(np.floor(d / dt + 1e-9)) for d in delays_s]
+    steps = [delay_steps(d, dt).lag for d in delays_s]
     return max(1, min(steps)) if steps else 1
 
 

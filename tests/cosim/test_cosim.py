@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fomuav_link.controllers.vehicle_link import SIGNALS_EVERY
+from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
 from fomuav_link.launch.run_cli import RunOptions, run_distributed
 from fomuav_link.launch.swarm import swarm_scenario, with_fields
 from pymavlink import mavutil

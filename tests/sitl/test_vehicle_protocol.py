@@ -1,5 +1,5 @@
 """The vehicle's MAVLink protocol (commands, intervals, requests, attitude) over real loopback
-sockets, driving a VehicleLink directly (no plant, no emulator loop)."""
+sockets, driving a VehicleEndpoint directly (no plant, no emulator loop)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 from fomuav_link.sitl.telemetry import VehicleSnapshot, attitude_from_force
-from fomuav_link.sitl.vehicle import VehicleLink, VehicleParams
+from fomuav_link.sitl.vehicle import VehicleEndpoint, VehicleParams
 from mavclient import Client
 
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
@@ -35,13 +35,13 @@ def _snap(k: int, u=(0.0, 0.0, 14.7)) -> VehicleSnapshot:
 def link_and_client():
     ep = MavlinkEndpoint(PARAMS.system_id, 1, bind=("127.0.0.1", 0))
     with ep:
-        link = VehicleLink(PARAMS, ep)
+        link = VehicleEndpoint(PARAMS, ep)
         link.begin_step(_snap(0))
         with Client(ep.address[1]) as client:
             yield link, client
 
 
-def _pump(link: VehicleLink, client: Client, msg, k: int = 0, want: str = "COMMAND_ACK"):
+def _pump(link: VehicleEndpoint, client: Client, msg, k: int = 0, want: str = "COMMAND_ACK"):
     client.send(msg)
     end = time.monotonic() + 2.0
     while time.monotonic() < end:

@@ -6,9 +6,9 @@ MAVLink peer of its vehicle (system id ``uav + 1``, component 1) with system id 
 component 190 (a companion computer / ground station id, as offboard controllers use).
 
 Lockstep (docs/ARCHITECTURE.md): the vehicle at step ``k`` sends LOCAL_POSITION_NED with
-``time_boot_ms = round(k dt 1000)``; :meth:`VehicleLink.wait_state` blocks (``select``, never
+``time_boot_ms = round(k dt 1000)``; :meth:`VehicleClient.wait_state` blocks (``select``, never
 busy-waiting) until that message is in and returns position and velocity in NEU, float64
-holding the float32 wire values exactly. :meth:`VehicleLink.send_setpoint` sends the step's
+holding the float32 wire values exactly. :meth:`VehicleClient.send_setpoint` sends the step's
 setpoint, stamped with the same ``time_boot_ms``, and in the same UDP datagram the step's
 controller signals (DEBUG_VECT ``s``, ``e``, ``ev``, ``nn``, ``u_c`` and NAMED_VALUE_FLOAT
 ``m_hat``; every :data:`SIGNALS_EVERY`-th step by default), so they land in the vehicle's .tlog
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fomuav_link.errors import ProtocolError, TransportError
+from fomuav_link.timebase import step_of_time_boot_ms, time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
@@ -37,7 +38,7 @@ __all__ = [
     "encode_debug_vect",
     "encode_named_value_float",
     "time_boot_ms",
-    "VehicleLink",
+    "VehicleClient",
     "LinkStats",
 ]
 
@@ -72,11 +73,6 @@ def encode_named_value_float(seq: int, sysid: int, compid: int, name: bytes, tim
     return codec.encode_named_value_float(seq, sysid, compid, time_boot_ms, name, value)
 
 
-def time_boot_ms(k: int, dt: float) -> int:
-    """The stamp of step ``k``: ``round(k dt 1000)`` ms."""
-    return int(round(k * dt * 1000.0))
-
-
 @dataclass
 class LinkStats:
     """Counters of one controller's link: telemetry messages read, stale ones skipped (another
@@ -91,7 +87,7 @@ class LinkStats:
     wait_s: float = 0.0
 
 
-class VehicleLink:
+class VehicleClient:
     """The MAVLink side of one controller process (no I/O before :meth:`open`).
 
     Args:
@@ -134,14 +130,14 @@ class VehicleLink:
 
     # ------------------------------------------------------------------ life cycle
 
-    def open(self) -> VehicleLink:
+    def open(self) -> VehicleClient:
         self.ep.open()
         return self
 
     def close(self) -> None:
         self.ep.close()
 
-    def __enter__(self) -> VehicleLink:
+    def __enter__(self) -> VehicleClient:
         return self.open()
 
     def __exit__(self, *exc) -> None:
@@ -231,7 +227,7 @@ class VehicleLink:
         self.stats.wait_s += time.monotonic() - t0
         k_read = k
         if found.time_boot_ms != want:
-            k_read = int(round(found.time_boot_ms / (self.dt * 1000.0)))
+            k_read = step_of_time_boot_ms(found.time_boot_ms, self.dt)
             self.stats.skipped_steps += k_read - k
         x = np.array((found.x, found.y, -found.z))
         v = np.array((found.vx, found.vy, -found.vz))
