@@ -13,7 +13,7 @@ import argparse
 import dataclasses
 import time
 
-from fomuav_link.control.base import make_controller
+from fomuav_link.control import make_controller
 from fomuav_link.control.ftag import FTAG
 from fomuav_link.metrics import compute_metrics
 from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict

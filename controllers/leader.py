@@ -2,7 +2,7 @@
 
 Per step ``k`` it computes :class:`fomuav_link.control.Leader` ``.step(k)`` (position and a-order
 velocity, float64, built exactly as the in-process simulator builds it,
-:func:`fomuav_link.sim.make_leaders`) and publishes ``(k, t_k, x, v_alpha)`` on
+:func:`fomuav_link.control.leaders_from_scenario`) and publishes ``(k, t_k, x, v_alpha)`` on
 ``fomuav/<run>/uav/<id>/state``. Lockstep: it runs ahead freely, in batches of ``batch`` steps
 (followers read it at exact stamps, so how far ahead it is changes nothing). Real time: step ``k``
 is published at wall time ``t0 + k dt`` (batched ``floor(tau/dt)`` steps, like a follower).
@@ -62,12 +62,12 @@ class LeaderProcess:
         self.stats = LeaderStats(uav=self.uav)
 
     def run(self) -> LeaderStats:
-        from fomuav_link.sim import make_leaders
+        from fomuav_link.control import leaders_from_scenario
 
         sc, st = self.sc, self.stats
         dt, steps = sc.clock.dt, sc.clock.steps
         index = sc.leader_ids.index(self.uav)
-        leader = make_leaders(sc)[index]
+        leader = leaders_from_scenario(sc)[index]
         topo = Topology.from_scenario(sc)
         receivers = set(receivers_of(topo, self.uav))
         realtime = sc.clock.mode == "realtime"

@@ -32,9 +32,6 @@ __all__ = [
     "SIGNALS_EVERY",
     "CONTROLLER_SYSID",
     "CONTROLLER_COMPID",
-    "TYPE_MASK_FORCE",
-    "TYPE_MASK_ACCELERATION",
-    "TYPE_MASK_ATTITUDE",
     "encode_debug_vect",
     "encode_named_value_float",
     "time_boot_ms",
@@ -51,11 +48,6 @@ SIGNALS_EVERY = 10
 
 CONTROLLER_SYSID = 255
 CONTROLLER_COMPID = 190
-# POSITION_TARGET_TYPEMASK: ignore position (1|2|4), velocity (8|16|32), yaw (1024), yaw rate (2048)
-TYPE_MASK_ACCELERATION = 1 | 2 | 4 | 8 | 16 | 32 | 1024 | 2048
-TYPE_MASK_FORCE = TYPE_MASK_ACCELERATION | 512  # POSITION_TARGET_TYPEMASK_FORCE_SET
-TYPE_MASK_ATTITUDE = 1 | 2 | 4  # ATTITUDE_TARGET_TYPEMASK: ignore body rates
-MAV_FRAME_LOCAL_NED = 1
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_RESULT_ACCEPTED = 0
 MSG_STATUSTEXT = 253
@@ -240,18 +232,26 @@ class VehicleClient:
         if self.kind == "attitude":
             q, thrust = wire.force_to_attitude(u_c, self.max_thrust)
             msg = ep.mav.set_attitude_target_encode(
-                ms, self.target, 1, TYPE_MASK_ATTITUDE, [float(c) for c in q], 0.0, 0.0, 0.0, thrust
+                ms,
+                self.target,
+                1,
+                wire.ATTITUDE_TYPEMASK_BODY_RATES_IGNORE,
+                [float(c) for c in q],
+                0.0,
+                0.0,
+                0.0,
+                thrust,
             )
             return ep.pack(msg)
         if self.kind == "force":
-            a, mask = u_c, TYPE_MASK_FORCE
+            a, mask = u_c, wire.TYPE_MASK_FORCE
         else:
-            a, mask = wire.force_to_acceleration(u_c, self.m_u, self.g), TYPE_MASK_ACCELERATION
+            a, mask = wire.force_to_acceleration(u_c, self.m_u, self.g), wire.TYPE_MASK_ACCELERATION
         values = (
             ms,
             self.target,
             1,
-            MAV_FRAME_LOCAL_NED,
+            wire.MAV_FRAME_LOCAL_NED,
             mask,
             0.0,
             0.0,

@@ -18,8 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from .control.base import CONTROLLER_KINDS
-from .errors import ConfigError
+from .kinds import CONTROLLER_KINDS, MEMORY_KINDS, SWITCHING_KINDS, WIRE_KINDS
 from .results import RunStatus
 from .scenario import Scenario, apply_overrides, load_scenario
 
@@ -33,8 +32,8 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--duration", type=float, help="simulated time, s")
     parser.add_argument("--dt", type=float, help="control step, s")
-    parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
-    parser.add_argument("--memory", choices=("soe", "full"), help="fractional memory")
+    parser.add_argument("--switching", choices=SWITCHING_KINDS, help="switching term of the sliding mode")
+    parser.add_argument("--memory", choices=MEMORY_KINDS, help="fractional memory")
     parser.add_argument("--out", type=Path, help="run directory (default: runs/<command>-<scenario>-<time>)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the npz is always written)")
@@ -45,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--controller", choices=CONTROLLER_KINDS, help="controller variant (default: the scenario's)")
     parser.add_argument("--plant", default="python", help="python (default) or fmu[:PATH] (fmu.plant.FMUPlant)")
-    parser.add_argument("--wire", choices=("none", "mavlink"), default="none", help="apply MAVLink float32 rounding")
+    parser.add_argument("--wire", choices=WIRE_KINDS, default="none", help="apply MAVLink float32 rounding")
 
 
 def resolve_scenario(args: argparse.Namespace, controller: str | None = None) -> Scenario:
@@ -88,20 +87,16 @@ class ProgressBar:
 
 @contextlib.contextmanager
 def open_plant(spec: str, scenario: Scenario):
-    """The plant named by ``--plant``: None (the simulator's Python plant) or an FMUPlant, closed at exit."""
-    if spec == "python":
+    """The plant named by ``--plant`` (``fomuav_link.sitl.plants``, the one parser): None for the
+    simulator's own Python plant, else the plant, closed at exit."""
+    # the command line is the application layer: it may reach the plant drivers
+    from .sitl.plants import make_plant, parse_plant_spec
+
+    ps = parse_plant_spec(spec)
+    if ps.kind == "python":
         yield None
         return
-    if spec != "fmu" and not spec.startswith("fmu:"):
-        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
-    path = spec[4:] or None
-    try:
-        from fomuav_link.fmu.plant import FMUPlant
-    except ImportError as exc:
-        raise ConfigError(
-            f"--plant fmu: the FMU plant (fmu.plant.FMUPlant) is not available in this build: {exc}"
-        ) from None
-    plant = FMUPlant(path, scenario)  # path None: the project's plant FMU, built on first use
+    plant = make_plant(ps, scenario)
     try:
         yield plant
     finally:

@@ -30,6 +30,16 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from .errors import ScenarioError
+from .kinds import (
+    ClockKind,
+    ControllerKind,
+    MemoryKind,
+    ProcessLossPolicy,
+    SetpointKind,
+    SwitchingKind,
+    VehicleProcesses,
+    ZenohTopology,
+)
 from .timebase import whole_ratio
 
 __all__ = [
@@ -88,7 +98,7 @@ class ClockSpec:
     dt: float = 0.01
     plant_substeps: int = 1
     duration: float = 60.0
-    mode: Literal["lockstep", "realtime"] = "lockstep"
+    mode: ClockKind = "lockstep"
 
     @property
     def steps(self) -> int:
@@ -120,7 +130,7 @@ class NumericsSpec:
     """Fractional memory: ``memory`` ``soe`` (default, sum of exponentials to relative ``soe_tol``
     over ``soe_horizon`` s; 0 means the run's duration) or ``full`` (exact, O(n) a step)."""
 
-    memory: Literal["soe", "full"] = "soe"
+    memory: MemoryKind = "soe"
     soe_tol: float = 1e-10
     soe_horizon: float = 0.0
 
@@ -308,7 +318,7 @@ class ControllerSpec:
     MAVLink: ``force`` (our extension), ``acceleration`` or ``attitude`` (quaternion + thrust).
     """
 
-    kind: Literal["ftag", "published", "baseline"] = "ftag"
+    kind: ControllerKind = "ftag"
     lambda1: float = 2.0
     lambda2: float = 1.6
     rho: float = 0.6
@@ -319,10 +329,10 @@ class ControllerSpec:
     m_hat0: float = 1.7
     m_min: float = 0.5
     m_max: float = 10.0
-    switching: Literal["sign", "boundary"] = "sign"
+    switching: SwitchingKind = "sign"
     phi: float = 0.05
     nn: NNSpec = NNSpec()
-    setpoint: Literal["force", "acceleration", "attitude"] = "force"
+    setpoint: SetpointKind = "force"
 
     def _check(self, path: str) -> None:
         for name in ("lambda1", "lambda2", "k1", "k2", "gamma_m", "gamma_w", "m_hat0", "phi"):
@@ -377,7 +387,7 @@ class ZenohSpec:
     ``host``/``base_port``: process ``p`` listens on ``tcp/host:base_port + p``."""
 
     run: str = "default"
-    topology: Literal["mesh", "router"] = "mesh"
+    topology: ZenohTopology = "mesh"
     host: str = "127.0.0.1"
     base_port: int = 17450
     multicast_scouting: bool = False
@@ -388,8 +398,8 @@ class RunSpec:
     """Distributed-run policy: ``on_process_loss`` abort or continue; ``vehicle_processes`` one
     emulator for all vehicles or one per vehicle; ``start_timeout`` s for every process to be alive."""
 
-    on_process_loss: Literal["abort", "continue"] = "abort"
-    vehicle_processes: Literal["one", "per-uav"] = "one"
+    on_process_loss: ProcessLossPolicy = "abort"
+    vehicle_processes: VehicleProcesses = "one"
     start_timeout: float = 30.0
 
 

@@ -20,47 +20,31 @@ last bit (SPEC section 6). A run whose state becomes non-finite or leaves
 done), never with an exception.
 
 Distances to the hull and the static targets are derived after the loop
-(:func:`network_series`), from the recorded states.
+(:func:`fomuav_link.network.network_series`), from the recorded states.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from .control import Leader, make_controller
+from .control import Controller, leaders_from_scenario, make_controller
 from .errors import ConfigError, NumericalError
-from .model.plant import FractionalPlant
-from .network import HistoryRing, Topology, build_slot_table, hull_distance, query_time, slot_containment_errors
+from .kinds import SETPOINT_KINDS, WIRE_KINDS
+from .model.plant import FractionalPlant, Plant
+from .network import HistoryRing, Topology, build_slot_table, network_series, query_time, slot_containment_errors
 from .results import RunResult, RunStatus
 from .scenario import Scenario
-from .transport.wire import SETPOINT_KINDS, setpoint_roundtrip, telemetry_roundtrip
+from .transport.wire import setpoint_roundtrip, telemetry_roundtrip
 
-__all__ = ["simulate", "network_series", "make_leaders", "DIVERGENCE_LIMIT", "WIRES"]
+__all__ = ["simulate", "DIVERGENCE_LIMIT", "WIRES"]
 
 DIVERGENCE_LIMIT = 1e3  # m: a follower a kilometre out has left a ~10 m hull for good
-WIRES = ("none", "mavlink")
+WIRES = WIRE_KINDS
 
 ProgressFn = Callable[[int, int], None]
-
-
-def make_leaders(scenario: Scenario) -> list[Leader]:
-    """The scenario's leaders, in id order, with the scenario's alpha, dt and memory."""
-    num = scenario.numerics
-    return [
-        Leader(
-            ld.trajectory,
-            scenario.model.alpha,
-            scenario.clock.dt,
-            memory=num.memory,
-            tol=num.soe_tol,
-            horizon=num.horizon(scenario.clock),
-        )
-        for ld in scenario.leaders
-    ]
 
 
 class _SlotQuery:
@@ -80,25 +64,11 @@ class _SlotQuery:
         return x.reshape(self.nf, self.width, 3), v.reshape(self.nf, self.width, 3)
 
 
-def network_series(scenario: Scenario, x: np.ndarray, x_leaders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distance of each follower to the leaders' convex hull, (K+1, nf) m, and the static
-    containment targets ``-L1^-1 L2 x_L``, (K+1, nf, 3) m, from positions x (K+1, nf, 3) and
-    x_leaders (K+1, nl, 3). Non-finite states give NaN distances."""
-    topo = Topology.from_scenario(scenario)
-    weights = topo.convex_weights()  # (nf, nl)
-    target = np.einsum("fl,kld->kfd", weights, x_leaders)
-    dist = np.full(x.shape[:2], np.nan)
-    for k in range(x.shape[0]):
-        if np.all(np.isfinite(x[k])):
-            dist[k] = hull_distance(x[k], x_leaders[k])
-    return dist, target
-
-
 def simulate(
     scenario: Scenario,
     *,
-    plant: Any | None = None,
-    controller: Any | None = None,
+    plant: Plant | None = None,
+    controller: Controller | None = None,
     wire: str = "none",
     progress: ProgressFn | None = None,
 ) -> RunResult:
@@ -106,10 +76,9 @@ def simulate(
 
     Args:
         scenario: what to run (controller kind, gains, clock, numerics from it).
-        plant: any object with the plant contract (``reset() -> out``, ``step(u_c, k) -> out`` with
-            ``x, v, m_true, u_applied, saturated``), e.g. ``fmu.plant.FMUPlant``; default the
-            scenario's :class:`FractionalPlant` of all followers.
-        controller: any object with the controller contract (control.base.Controller) serving all
+        plant: a :class:`~fomuav_link.model.plant.Plant` of all followers (e.g. an FMU plant from
+            ``fomuav_link.sitl.plants.make_plant``); default the scenario's FractionalPlant.
+        controller: a :class:`~fomuav_link.control.Controller` serving all
             followers; default ``make_controller(scenario, nf)``.
         wire: ``none`` (float64 throughout) or ``mavlink`` (float32 rounding of telemetry and
             setpoints where the distributed run has it).
@@ -132,7 +101,7 @@ def simulate(
     if plant is None:
         plant = FractionalPlant.from_scenario(scenario)
     ctrl = make_controller(scenario, nf) if controller is None else controller
-    leaders = make_leaders(scenario)
+    leaders = leaders_from_scenario(scenario)
     ring = HistoryRing(dt, topo.max_delay + 2 * dt, nf + nl)
     vehicles = [scenario.vehicle_of(i) for i in scenario.follower_ids]
     m_u = np.array([v.m_u for v in vehicles])
@@ -207,11 +176,11 @@ def simulate(
     n_ctrl = n_states - 1
     # leaders and errors at the diverged state may be missing: fill leaders from their trajectory
     if status is not RunStatus.COMPLETED and not np.all(np.isfinite(xl_rec[last])):
-        from .control.leaders import trajectory_position
+        from .control import trajectory_position
 
         xl_rec[last] = [trajectory_position(ld.trajectory, last * dt) for ld in scenario.leaders]
     sl = slice(0, n_states)
-    hull, target = network_series(scenario, x_rec[sl], xl_rec[sl])
+    series = network_series(scenario, x_rec[sl], xl_rec[sl])
     return RunResult(
         scenario=scenario,
         status=status,
@@ -220,8 +189,8 @@ def simulate(
         v=v_rec[sl],
         e=e_rec[sl],
         ev=ev_rec[sl],
-        hull_distance=hull,
-        target=target,
+        hull_distance=series.hull_distance,
+        target=series.target,
         m_true=m_true[sl],
         x_leaders=xl_rec[sl],
         v_leaders=vl_rec[sl],

@@ -11,7 +11,7 @@ Sources (one run directory):
 
 The number of steps in the result is the fewest any vehicle took (an aborted run is cut there);
 what a lost controller did not write is NaN. Hull distances and targets come from
-:func:`fomuav_link.sim.network_series`, the simulator's own function.
+:func:`fomuav_link.network.network_series`, the simulator's own function.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fomuav_link.control import leaders_from_scenario
+from fomuav_link.network import network_series
 from fomuav_link.results import RunResult, RunStatus
 from fomuav_link.scenario import Scenario
 
@@ -51,7 +53,6 @@ def collect_result(
     info: dict | None = None,
 ) -> RunResult:
     """The RunResult of a distributed run from its logs (see the module docstring)."""
-    from fomuav_link.sim import make_leaders, network_series
 
     fids, lids = sc.follower_ids, sc.leader_ids
     veh = {i: load_npz(Path(vehicles_dir) / f"vehicle_{i}.npz") for i in fids}
@@ -85,12 +86,12 @@ def collect_result(
         else:
             recompute.append(col)
     if recompute:
-        leaders = make_leaders(sc)
+        leaders = leaders_from_scenario(sc)
         for col in recompute:
             for k in range(K1):
                 st = leaders[col].step(k)
                 xl[k, col], vl[k, col] = st.x, st.v_alpha
-    hull, target = network_series(sc, x, xl)
+    series = network_series(sc, x, xl)
     info = dict(info or {})
     info["failsafe_steps"] = {int(i): int(failsafe[:, r].sum()) for r, i in enumerate(fids)}
     info["missing_controller_logs"] = [int(i) for i in fids if ctl[i] is None]
@@ -103,8 +104,8 @@ def collect_result(
         v=v,
         e=e,
         ev=ev,
-        hull_distance=hull,
-        target=target,
+        hull_distance=series.hull_distance,
+        target=series.target,
         m_true=m_true,
         x_leaders=xl,
         v_leaders=vl,

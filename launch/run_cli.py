@@ -31,8 +31,19 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
+from fomuav_link.sitl.plants import parse_plant_spec
 
 from fomuav_link.errors import ConfigError, ProcessLost
+from fomuav_link.kinds import (
+    CLOCK_KINDS,
+    CONTROLLER_KINDS,
+    MEMORY_KINDS,
+    PROCESS_LOSS_POLICIES,
+    SETPOINT_KINDS,
+    SWITCHING_KINDS,
+    VEHICLE_PROCESSES,
+    ZENOH_TOPOLOGIES,
+)
 from fomuav_link.scenario import (
     Scenario,
     apply_overrides,
@@ -59,13 +70,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)"
     )
-    parser.add_argument("--clock", choices=("lockstep", "realtime"), help="clock (default: the scenario's, lockstep)")
+    parser.add_argument("--clock", choices=CLOCK_KINDS, help="clock (default: the scenario's, lockstep)")
     parser.add_argument("--plant", default="python", help="vehicle plant: python (default) or fmu[:PATH]")
     parser.add_argument("--out", type=Path, help="run directory (default: runs/run-<scenario>-<time>)")
     parser.add_argument("--zenoh-config", help="zenoh JSON5 config file for every UAV session (its settings win)")
     parser.add_argument(
         "--zenoh-topology",
-        choices=("mesh", "router"),
+        choices=ZENOH_TOPOLOGIES,
         help="peers in a mesh or clients of a router (default: scenario.zenoh.topology)",
     )
     parser.add_argument("--zenoh-port", type=int, help="zenoh base port (default scenario.zenoh.base_port)")
@@ -74,15 +85,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, help="control step, s")
     parser.add_argument(
         "--vehicle-processes",
-        choices=("one", "per-uav"),
+        choices=VEHICLE_PROCESSES,
         help="one emulator for all vehicles (default) or one process per vehicle",
     )
-    parser.add_argument("--controller", choices=("ftag", "published", "baseline"), help="controller variant")
-    parser.add_argument("--switching", choices=("sign", "boundary"), help="switching term of the sliding mode")
-    parser.add_argument("--memory", choices=("soe", "full"), help="fractional memory")
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, help="controller variant")
+    parser.add_argument("--switching", choices=SWITCHING_KINDS, help="switching term of the sliding mode")
+    parser.add_argument("--memory", choices=MEMORY_KINDS, help="fractional memory")
     parser.add_argument("--delay", type=float, help="communication delay on every link, s")
-    parser.add_argument("--setpoint", choices=("force", "acceleration", "attitude"), help="setpoint kind on MAVLink")
-    parser.add_argument("--on-process-loss", choices=("abort", "continue"), help="default scenario.run.on_process_loss")
+    parser.add_argument("--setpoint", choices=SETPOINT_KINDS, help="setpoint kind on MAVLink")
+    parser.add_argument("--on-process-loss", choices=PROCESS_LOSS_POLICIES, help="default scenario.run.on_process_loss")
     parser.add_argument(
         "--start-timeout", type=float, help="s for every process to be alive (default scenario.run.start_timeout)"
     )
@@ -210,15 +221,9 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
 
 
 def resolve_plant(spec: str) -> str:
-    """``python``, ``fmu:PATH`` as given; ``fmu`` becomes ``fmu:<the project's plant FMU>``, built
-    once here (cached) so that vehicle processes do not race to build it."""
-    if spec == "python" or (spec.startswith("fmu:") and len(spec) > 4):
-        return spec
-    if spec != "fmu":
-        raise ConfigError(f"--plant: must be 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
-    from fomuav_link.fmu.build import cached_fmu
-
-    return f"fmu:{cached_fmu()}"
+    """The ``--plant`` spec the vehicle processes get: ``fmu`` becomes ``fmu:<the project's plant
+    FMU>``, built once here (cached) so that vehicle processes do not race to build it."""
+    return str(parse_plant_spec(spec).resolved())
 
 
 def _grace_s(sc: Scenario) -> float:
@@ -323,7 +328,7 @@ def main(args) -> int:
     from fomuav_link._cli_sim import ProgressBar, default_out
 
     sc = resolve_run_scenario(args)
-    resolve_plant(args.plant) if args.plant != "fmu" else None  # early ConfigError for bad specs
+    parse_plant_spec(args.plant)  # early ConfigError for bad specs
     if args.signals_every < 0:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
     out = args.out or default_out("run", sc, f"-{sc.controller.kind}")

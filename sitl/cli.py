@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from fomuav_link.errors import ConfigError
+from fomuav_link.kinds import CLOCK_KINDS
 from fomuav_link.scenario import load_scenario
 from fomuav_link.transport.mavlink_endpoint import parse_udp_url
 
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)"
     )
-    parser.add_argument("--clock", choices=("lockstep", "realtime"), default=None, help="default scenario.clock.mode")
+    parser.add_argument("--clock", choices=CLOCK_KINDS, default=None, help="default scenario.clock.mode")
     parser.add_argument(
         "--plant",
         default="python",

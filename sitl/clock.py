@@ -23,11 +23,10 @@ import time
 from collections.abc import Sequence
 from typing import Protocol
 
+from fomuav_link.kinds import CLOCK_KINDS
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US
 
 __all__ = ["Clock", "ClockVehicle", "LockstepClock", "RealtimeClock", "make_clock", "CLOCK_KINDS"]
-
-CLOCK_KINDS = ("lockstep", "realtime")
 
 
 class ClockVehicle(Protocol):

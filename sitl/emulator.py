@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from fomuav_link.errors import ConfigError, NumericalError
+from fomuav_link.model.plant import Plant
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import whole_ratio
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
@@ -102,7 +103,7 @@ class EmulatorResult:
 class Emulator:
     """Runs the vehicles of ``config`` on ``plant`` (already constructed, not yet reset)."""
 
-    def __init__(self, config: EmulatorConfig, plant):
+    def __init__(self, config: EmulatorConfig, plant: Plant):
         config.check()
         self.cfg = config
         self.plant = plant

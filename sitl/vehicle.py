@@ -142,9 +142,9 @@ class VehicleEndpoint:
         for r in messages:
             mid = r.msg_id
             try:
-                if mid == codec.MSG_SET_POSITION_TARGET_LOCAL_NED or mid == 82:
+                if mid == codec.MSG_SET_POSITION_TARGET_LOCAL_NED or mid == codec.MSG_SET_ATTITUDE_TARGET:
                     self._setpoint(r, k, finished)
-                elif mid == 76 or mid == 75:  # COMMAND_LONG, COMMAND_INT
+                elif mid == codec.MSG_COMMAND_LONG or mid == codec.MSG_COMMAND_INT:
                     self._command(r)
                 else:
                     self.ignored[r.name] += 1

@@ -5,11 +5,12 @@ derivation of the corrected signs.
 """
 
 from .adaptation import FractionalAdaptiveLaw
-from .base import CONTROLLER_KINDS, Controller, ControlOutput, make_controller
+from .base import Controller, ControlOutput
 from .baseline import BASELINE
+from .factory import CONTROLLER_KINDS, make_controller
 from .ftag import FTAG
 from .law import AdaptiveSlidingMode, LawVariant
-from .leaders import Leader, LeaderState, trajectory_position
+from .leaders import Leader, LeaderState, leaders_from_scenario, trajectory_position
 from .published import PUBLISHED
 from .rbf import RBFBasis, halton_centres
 from .surface import SWITCHING_KINDS, SlidingSurface, sig, switch
@@ -34,4 +35,5 @@ __all__ = [
     "Leader",
     "LeaderState",
     "trajectory_position",
+    "leaders_from_scenario",
 ]

@@ -1,4 +1,4 @@
-"""The follower controller contract and the factory that picks a law from a scenario.
+"""The follower controller contract (the factory that picks a law is :mod:`.factory`).
 
 A controller serves ``n`` followers at once (vectorised; the in-process
 simulator uses ``n = 10``, a controller process ``n = 1``) and must give
@@ -19,18 +19,11 @@ A controller's memory (fractional integrals, adaptive estimates) is reset by
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
-from ..errors import ConfigError
-
-if TYPE_CHECKING:
-    from ..scenario import Scenario
-
-__all__ = ["ControlOutput", "Controller", "make_controller", "CONTROLLER_KINDS"]
-
-CONTROLLER_KINDS = ("ftag", "published", "baseline")
+__all__ = ["ControlOutput", "Controller"]
 
 
 @dataclass(frozen=True)
@@ -68,34 +61,3 @@ class Controller(Protocol):
 
     def set_state(self, state: dict) -> None:
         """Restore a state from get_state (bit-identical continuation)."""
-
-
-def make_controller(scenario: Scenario, n: int, variant: Any | None = None) -> Controller:
-    """The controller named by ``scenario.controller.kind`` for ``n`` followers.
-
-    Uses the scenario's gains, ``model.alpha``, ``model.g``, ``clock.dt`` and the fractional
-    memory of ``numerics`` (``memory``, ``soe_tol``, horizon = the run's duration unless given).
-    ``variant`` (a :class:`~fomuav_link.control.law.LawVariant`) replaces the named kind, for
-    studies that switch single terms or signs (``bench/ablation.py``).
-    """
-    from .baseline import BASELINE
-    from .ftag import FTAG
-    from .law import AdaptiveSlidingMode
-    from .published import PUBLISHED
-
-    if not isinstance(n, int) or n < 1:
-        raise ConfigError(f"n: the number of followers must be an integer >= 1, got {n!r}")
-    kind = scenario.controller.kind
-    if variant is None and kind not in CONTROLLER_KINDS:
-        raise ConfigError(f"controller.kind: must be one of {CONTROLLER_KINDS}, got {kind!r}")
-    return AdaptiveSlidingMode(
-        variant if variant is not None else {"ftag": FTAG, "published": PUBLISHED, "baseline": BASELINE}[kind],
-        scenario.controller,
-        n=n,
-        alpha=scenario.model.alpha,
-        g=scenario.model.g,
-        dt=scenario.clock.dt,
-        memory=scenario.numerics.memory,
-        tol=scenario.numerics.soe_tol,
-        horizon=scenario.numerics.horizon(scenario.clock),
-    )

@@ -19,9 +19,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..fractional import CaputoDerivative
-from ..scenario import TrajectorySpec
+from ..scenario import Scenario, TrajectorySpec
 
-__all__ = ["LeaderState", "Leader", "trajectory_position"]
+__all__ = ["LeaderState", "Leader", "trajectory_position", "leaders_from_scenario"]
 
 
 @dataclass(frozen=True)
@@ -106,3 +106,20 @@ class Leader:
         self._last = (
             None if last is None else LeaderState(k=int(last[0]), x=np.array(last[1]), v_alpha=np.array(last[2]))
         )
+
+
+def leaders_from_scenario(scenario: Scenario) -> list[Leader]:
+    """The scenario's leaders, in id order, with the scenario's alpha, dt and memory (the
+    simulator and the leader processes build them here, so they are the same objects)."""
+    num = scenario.numerics
+    return [
+        Leader(
+            ld.trajectory,
+            scenario.model.alpha,
+            scenario.clock.dt,
+            memory=num.memory,
+            tol=num.soe_tol,
+            horizon=num.horizon(scenario.clock),
+        )
+        for ld in scenario.leaders
+    ]

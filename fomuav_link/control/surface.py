@@ -16,10 +16,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..fractional import RLIntegral
+from ..kinds import SWITCHING_KINDS
 
 __all__ = ["sig", "switch", "SWITCHING_KINDS", "SlidingSurface"]
-
-SWITCHING_KINDS = ("sign", "boundary")
 
 
 def sig(e: np.ndarray, rho: float) -> np.ndarray:

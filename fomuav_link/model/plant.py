@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -50,7 +50,7 @@ from .actuator import Actuator
 from .payload import PayloadSchedule
 from .signals import SinusoidSignal
 
-__all__ = ["PlantParams", "PlantOutput", "FractionalPlant", "hover_force", "check_command"]
+__all__ = ["Plant", "PlantParams", "PlantOutput", "FractionalPlant", "hover_force", "check_command"]
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,30 @@ class PlantOutput:
     m_true: np.ndarray
     u_applied: np.ndarray
     saturated: np.ndarray
+
+
+class Plant(Protocol):
+    """What the simulator and the emulator step: ``n`` vehicles at control step ``k``.
+
+    :class:`FractionalPlant` (Python) and ``fomuav_link.fmu.plant.FMUPlant`` (any FMU with the
+    plant's ports, through fmpy) provide it; ``fomuav_link.sitl.plants.make_plant`` picks one.
+    A plant that holds resources also has ``close()``.
+    """
+
+    n: int
+
+    def reset(self) -> PlantOutput:
+        """Back to the initial state; the output at ``k = 0``."""
+
+    def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
+        """Hold the commanded force ``u_c`` (n, 3) N NEU over control step ``k`` (all substeps);
+        the output at ``k + 1``."""
+
+    def get_state(self) -> Any:
+        """A copy of the whole state (memory included), for :meth:`set_state`."""
+
+    def set_state(self, state: Any) -> None:
+        """Restore a state from :meth:`get_state` (bit-identical continuation)."""
 
 
 def _all_finite(x: np.ndarray, v: np.ndarray) -> bool:

@@ -13,6 +13,7 @@ from .errors import (
 )
 from .history import DelayedHistory, HistoryRing, interpolate, query_time
 from .hull import hull_dimension, hull_distance
+from .series import NetworkSeries, network_series
 from .topology import Link, Topology
 
 __all__ = [
@@ -30,4 +31,6 @@ __all__ = [
     "build_slot_table",
     "slot_containment_errors",
     "slot_states",
+    "NetworkSeries",
+    "network_series",
 ]

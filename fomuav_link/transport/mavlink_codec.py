@@ -92,6 +92,9 @@ REASON_TRUNCATED = "truncated"  # a frame shorter than its header says
 REASON_INCOMPATIBLE = "incompatible_flags"  # MAVLink 2 incompat flags other than "signed"
 
 MSG_SYSTEM_TIME = 2
+MSG_COMMAND_INT = 75
+MSG_COMMAND_LONG = 76
+MSG_SET_ATTITUDE_TARGET = 82
 MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_SET_POSITION_TARGET_LOCAL_NED = 84

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kinds import SETPOINT_KINDS
+
 __all__ = [
     "SETPOINT_KINDS",
     "f32",
@@ -33,9 +35,26 @@ __all__ = [
     "force_to_attitude",
     "attitude_to_force",
     "setpoint_roundtrip",
+    "MAV_FRAME_LOCAL_NED",
+    "TYPEMASK_FORCE_SET",
+    "TYPEMASK_ACCEL_IGNORE",
+    "TYPE_MASK_ACCELERATION",
+    "TYPE_MASK_FORCE",
+    "ATTITUDE_TYPEMASK_BODY_RATES_IGNORE",
+    "ATTITUDE_TYPEMASK_THROTTLE_ATTITUDE_IGNORE",
 ]
 
-SETPOINT_KINDS = ("force", "acceleration", "attitude")
+# MAVLink's numbers for the setpoint kinds (common.xml; tests/sitl/test_codec.py checks them against
+# pymavlink's dialect, which this module does not import to keep the simulator's start-up light).
+MAV_FRAME_LOCAL_NED = 1
+TYPEMASK_FORCE_SET = 512  # POSITION_TARGET_TYPEMASK_FORCE_SET: afx..afz are a force (our extension)
+TYPEMASK_ACCEL_IGNORE = 64 | 128 | 256  # POSITION_TARGET_TYPEMASK_A{X,Y,Z}_IGNORE
+# what the controllers send: ignore position (1|2|4), velocity (8|16|32), yaw (1024), yaw rate (2048)
+TYPE_MASK_ACCELERATION = 1 | 2 | 4 | 8 | 16 | 32 | 1024 | 2048
+TYPE_MASK_FORCE = TYPE_MASK_ACCELERATION | TYPEMASK_FORCE_SET
+ATTITUDE_TYPEMASK_BODY_RATES_IGNORE = 1 | 2 | 4  # ATTITUDE_TARGET_TYPEMASK_BODY_{ROLL,PITCH,YAW}_RATE_IGNORE
+ATTITUDE_TYPEMASK_THROTTLE_ATTITUDE_IGNORE = 64 | 128  # ATTITUDE_TARGET_TYPEMASK_{THROTTLE,ATTITUDE}_IGNORE
+
 _FLIP = np.array([1.0, 1.0, -1.0])
 
 

@@ -14,6 +14,8 @@ PACKAGES = [
     "fomuav_link.transport",
     "fomuav_link.scenario",
     "fomuav_link.errors",
+    "fomuav_link.kinds",
+    "fomuav_link.timebase",
 ]
 
 
@@ -46,7 +48,8 @@ def test_the_core_imports_no_process_package():
     code = (
         "import sys, fomuav_link, fomuav_link.sim, fomuav_link.control, fomuav_link.network, "
         "fomuav_link.model, fomuav_link.fractional, fomuav_link.metrics, fomuav_link.report;"
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'controllers', 'fmu')];"
+        "bad = [m for m in sys.modules if m.split('.')[:2] in "
+        "(['fomuav_link', p] for p in ('sitl', 'controllers', 'fmu', 'launch'))];"
         "print(bad); sys.exit(1 if bad else 0)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -16,8 +16,9 @@ from fomuav_link.transport import wire
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sitl"))
 from mavclient import Client, free_port_block, spawn_sitl, stop
 
+from fomuav_link.transport.wire import TYPEMASK_FORCE_SET as FORCE_SET
+
 STEPS = 30
-FORCE_SET = 512
 
 
 def test_sitl_vehicle_flies_the_swapped_fmu(integer_fmu, tmp_path):

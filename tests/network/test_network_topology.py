@@ -141,6 +141,8 @@ def test_public_surface_is_what_we_mean():
             "build_slot_table",
             "slot_containment_errors",
             "slot_states",
+            "NetworkSeries",
+            "network_series",
         ]
     )
     for name in network.__all__:

@@ -115,3 +115,38 @@ def test_frame_length_reads_the_header():
     assert codec.frame_length(frame) == len(frame)
     assert codec.frame_length(frame[:1]) is None and codec.frame_length(b"\x00\x05\x00") is None
     assert struct.unpack_from("<H", frame, len(frame) - 2)[0] == codec.crc16(frame[1:-2] + bytes([137]))
+
+
+def test_our_mavlink_numbers_are_pymavlinks():
+    from pymavlink.dialects.v20 import common as m
+
+    from fomuav_link.transport import mavlink_codec as codec
+    from fomuav_link.transport import wire
+
+    assert wire.MAV_FRAME_LOCAL_NED == m.MAV_FRAME_LOCAL_NED
+    assert wire.TYPEMASK_FORCE_SET == m.POSITION_TARGET_TYPEMASK_FORCE_SET
+    assert wire.TYPEMASK_ACCEL_IGNORE == (
+        m.POSITION_TARGET_TYPEMASK_AX_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_AY_IGNORE
+        | m.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    )
+    assert wire.ATTITUDE_TYPEMASK_BODY_RATES_IGNORE == (
+        m.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+        | m.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+        | m.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+    )
+    assert wire.ATTITUDE_TYPEMASK_THROTTLE_ATTITUDE_IGNORE == (
+        m.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE | m.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+    )
+    for name in (
+        "SYSTEM_TIME",
+        "COMMAND_INT",
+        "COMMAND_LONG",
+        "SET_ATTITUDE_TARGET",
+        "ATTITUDE",
+        "LOCAL_POSITION_NED",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "NAMED_VALUE_FLOAT",
+        "DEBUG_VECT",
+    ):
+        assert getattr(codec, f"MSG_{name}") == getattr(m, f"MAVLINK_MSG_ID_{name}"), name

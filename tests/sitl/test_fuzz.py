@@ -17,10 +17,10 @@ from mavclient import Client, stop
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fomuav_link.scenario import dump_scenario_toml, parse_scenario
+from fomuav_link.transport.wire import TYPEMASK_FORCE_SET as FORCE_SET
 
 N_DATAGRAMS = 10_400
 BATCH = 100
-FORCE_SET = 512
 
 
 def _valid_frames(mav, rng: random.Random) -> bytes:

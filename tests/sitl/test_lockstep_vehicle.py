@@ -20,9 +20,9 @@ from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import parse_scenario
 from fomuav_link.transport import wire
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, read_tlog
+from fomuav_link.transport.wire import TYPEMASK_FORCE_SET as FORCE_SET
 
 STEPS = 60
-FORCE_SET = 512
 
 
 def _drive(client: Client, force_neu: np.ndarray, steps: int, dt_ms: int = 10) -> dict:

@@ -14,8 +14,7 @@ from mavclient import Client, stop
 from fomuav_link.cli import main as fomuav_main
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import parse_scenario
-
-FORCE_SET = 512
+from fomuav_link.transport.wire import TYPEMASK_FORCE_SET as FORCE_SET
 
 
 def _sp(c: Client, k: int, f):
