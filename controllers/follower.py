@@ -38,14 +38,14 @@ from pathlib import Path
 import numpy as np
 
 from fomuav_link.control import make_controller
-from fomuav_link.errors import NumericalError, ProcessLost
+from fomuav_link.errors import NumericalError, ProcessLost, StepTimeout
 from fomuav_link.network import DelayedHistory, Topology, containment_errors, query_time
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import delay_steps
 from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
 
 from .process import StopRequested, outgoing_delays, receivers_of
-from .vehicle_client import SIGNALS_EVERY, VehicleClient
+from .vehicle_client import SIGNALS_EVERY, VehicleAccess
 
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
@@ -144,7 +144,8 @@ class Follower:
         scenario: the resolved scenario.
         uav: this follower's global id.
         bus: an open state bus (zenoh session) of this process.
-        link: the (unopened) :class:`VehicleClient` to its vehicle.
+        link: the (unopened) link to its vehicle (:class:`VehicleAccess`; over MAVLink a
+            :class:`VehicleClient`).
         out_dir: where ``controller_<uav>.npz`` goes.
         hold_lost: ``continue`` policy: a lost neighbour's last sample stands for later steps.
         start_timeout: s to reach the vehicle and see every receiver alive.
@@ -158,7 +159,7 @@ class Follower:
         scenario: Scenario,
         uav: int,
         bus,
-        link: VehicleClient,
+        link: VehicleAccess,
         out_dir: Path,
         *,
         hold_lost: bool = False,
@@ -284,14 +285,15 @@ class Follower:
                 u = out.u_c[0]
                 if not np.all(np.isfinite(u)):
                     raise NumericalError(f"follower {uav}: commanded force became non-finite at step {k}")
-                frames = self.link.setpoint_frames(k, u)
                 if self.signals_every and k % self.signals_every == 0:
-                    frames += self.link.signal_frames(
+                    self.link.send_step(
                         k,
+                        u,
                         {"s": out.s[0], "e": e[0], "ev": ev[0], "nn": out.nn[0], "u_c": u},
                         {"m_hat": float(out.m_hat[0])},
                     )
-                self.link.send(frames)
+                else:
+                    self.link.send_step(k, u)
                 rec["s"][k], rec["nn"][k], rec["u_c"][k], rec["m_hat"][k] = out.s[0], out.nn[0], u, out.m_hat[0]
                 st.compute_s += time.monotonic() - t2
                 st.steps_done = k
@@ -329,7 +331,7 @@ class Follower:
         inbox.wait_for({j: 0 for j in needs}, timeout=self.step_timeout)
         try:
             inbox.wait_for(needs, timeout=max(0.0, t_read + self.rt_wait * dt - time.monotonic()))
-        except TimeoutError:
+        except StepTimeout:
             pass  # evaluated at the newest samples, counted as late
 
     def _write(self, rec: dict[str, np.ndarray]) -> Path:

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from fomuav_link.errors import ProtocolError, TransportError
+from fomuav_link.errors import ConfigError, ProtocolError, TransportError
 from fomuav_link.timebase import step_of_time_boot_ms, time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport import wire
@@ -34,7 +35,7 @@ __all__ = [
     "CONTROLLER_COMPID",
     "encode_debug_vect",
     "encode_named_value_float",
-    "time_boot_ms",
+    "VehicleAccess",
     "VehicleClient",
     "LinkStats",
 ]
@@ -79,6 +80,35 @@ class LinkStats:
     wait_s: float = 0.0
 
 
+class VehicleAccess(Protocol):
+    """What a follower controller needs of its vehicle (:class:`VehicleClient` over MAVLink; an
+    in-process vehicle in the tests): connect, arm, read the state of step ``k``, send step ``k``."""
+
+    stats: LinkStats
+
+    def open(self) -> VehicleAccess: ...
+
+    def close(self) -> None: ...
+
+    def connect(self, timeout: float) -> None:
+        """Until the vehicle answers (raises TransportError after ``timeout`` s)."""
+
+    def arm(self, timeout: float) -> None:
+        """Arm the vehicle (raises ProtocolError if refused, TransportError on timeout)."""
+
+    def wait_state(self, k: int, timeout: float, newest: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
+        """``(k_read, x (3,) m, v (3,) m/s^a)`` NEU, as read from the wire (float32-rounded)."""
+
+    def send_step(
+        self,
+        k: int,
+        u_c: np.ndarray,
+        signals: dict[str, np.ndarray] | None = None,
+        scalars: dict[str, float] | None = None,
+    ) -> None:
+        """The force ``u_c`` (3,) N NEU for step ``k`` (and the step's signals for the log)."""
+
+
 class VehicleClient:
     """The MAVLink side of one controller process (no I/O before :meth:`open`).
 
@@ -105,7 +135,7 @@ class VehicleClient:
         signing_key: bytes | None = None,
     ):
         if setpoint not in wire.SETPOINT_KINDS:
-            raise ValueError(f"controller.setpoint: must be one of {wire.SETPOINT_KINDS}, got {setpoint!r}")
+            raise ConfigError(f"controller.setpoint: must be one of {wire.SETPOINT_KINDS}, got {setpoint!r}")
         self.uav = int(uav)
         self.target = self.uav + 1
         self.address = (address[0], int(address[1]))
@@ -305,3 +335,16 @@ class VehicleClient:
         """Send already packed frames to the vehicle in one datagram."""
         self.ep.send_raw(frames)
         self.stats.setpoints += 1
+
+    def send_step(
+        self,
+        k: int,
+        u_c: np.ndarray,
+        signals: dict[str, np.ndarray] | None = None,
+        scalars: dict[str, float] | None = None,
+    ) -> None:
+        """The setpoint of step ``k`` and, if given, the step's signals, in one datagram."""
+        frames = self.setpoint_frames(k, u_c)
+        if signals is not None:
+            frames += self.signal_frames(k, signals, scalars or {})
+        self.send(frames)

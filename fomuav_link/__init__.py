@@ -18,8 +18,10 @@ from .errors import (
     ProcessLost,
     ProtocolError,
     ScenarioError,
+    StepTimeout,
     TopologyError,
     TransportError,
+    UsageError,
 )
 
 __all__ = [
@@ -34,4 +36,6 @@ __all__ = [
     "FMUError",
     "FMUVariableError",
     "ProcessLost",
+    "UsageError",
+    "StepTimeout",
 ]

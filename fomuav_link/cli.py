@@ -13,7 +13,7 @@ import importlib
 import sys
 
 from . import __version__
-from .errors import ConfigError, FomuavError
+from .errors import ConfigError, FomuavError, TopologyError
 
 # name -> (module, one-line help). Modules are imported only when used, so a
 # slow import (fmpy, zenoh) never delays `fomuav --version`.
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     module = _load(args._module)
     try:
         return int(module.main(args) or 0)
-    except ConfigError as exc:
+    except (ConfigError, TopologyError) as exc:  # bad input
         print(f"fomuav {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except FomuavError as exc:

@@ -5,19 +5,33 @@ and from the standard exception that best describes it, so callers can catch
 either::
 
     FomuavError
-    ├── ConfigError(ValueError)          bad user input: arguments, shapes, values
+    ├── ConfigError(ValueError)          bad user input: arguments, shapes, values (exit 2)
     │   └── ScenarioError                a scenario file that is missing, unknown
     │                                    or ill-typed at a named field path
-    ├── TopologyError(ValueError)        a graph that breaks Assumption 4.1
+    ├── TopologyError(ValueError)        a graph that breaks Assumption 4.1 (exit 2)
+    ├── UsageError(RuntimeError)         a call out of order or on a component in the wrong
+    │                                    state: a bug in the caller, not bad input
     ├── NumericalError(ArithmeticError)  NaN/Inf in a state, a diverged run
     ├── TransportError(ConnectionError)  MAVLink or zenoh link problems
     │   └── ProtocolError                malformed or refused messages
+    ├── StepTimeout(TimeoutError)        a step waited longer than its timeout for a peer
     ├── FMUError(RuntimeError)           an FMU that cannot be built, loaded or driven
     │   └── FMUVariableError(KeyError)   missing or wrongly typed FMU variables
     └── ProcessLost(RuntimeError)        a co-simulation process died or went silent
+
+Outside this tree the code raises only what the language asks for (``NotImplementedError`` in
+abstract methods) and the schema layer's ``TypeError`` for a schema that is itself wrong
+(``tests/core/test_errors.py`` checks). The command line maps ConfigError and TopologyError to
+exit 2, every other FomuavError to exit 1. An exception that is caught to keep a process alive
+(a callback, a message handler) goes through :func:`report_internal`: counted by the caller and
+written with its traceback to the process's log, never swallowed.
 """
 
 from __future__ import annotations
+
+import sys
+import traceback
+from typing import TextIO
 
 __all__ = [
     "FomuavError",
@@ -30,6 +44,9 @@ __all__ = [
     "FMUError",
     "FMUVariableError",
     "ProcessLost",
+    "UsageError",
+    "StepTimeout",
+    "report_internal",
 ]
 
 
@@ -57,6 +74,15 @@ class TopologyError(FomuavError, ValueError):
     """A communication graph that violates Assumption 4.1 (or is malformed)."""
 
 
+class UsageError(FomuavError, RuntimeError):
+    """A call out of order (a step before reset, steps not consecutive, a query beyond what a
+    history holds): a bug in the calling code, not bad user input."""
+
+
+class StepTimeout(FomuavError, TimeoutError):
+    """A step waited longer than its (wall-clock) timeout for a peer's data."""
+
+
 class NumericalError(FomuavError, ArithmeticError):
     """A non-finite value in a state or input, or a run that diverged."""
 
@@ -82,3 +108,12 @@ class FMUVariableError(FMUError, KeyError):
 
 class ProcessLost(FomuavError, RuntimeError):
     """A co-simulation process died or stopped answering."""
+
+
+def report_internal(where: str, exc: BaseException, stream: TextIO | None = None) -> None:
+    """Write an exception caught to keep a process alive, with its traceback, to ``stream``
+    (default stderr, i.e. the process's log): ``where`` says what was being done."""
+    out = stream if stream is not None else sys.stderr
+    out.write(f"internal error in {where}: {type(exc).__name__}: {exc}\n")
+    out.write("".join(traceback.format_exception(exc)))
+    out.flush()

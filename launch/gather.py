@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from fomuav_link.control import leaders_from_scenario
+from fomuav_link.errors import ProcessLost
 from fomuav_link.network import network_series
 from fomuav_link.results import RunResult, RunStatus
 from fomuav_link.scenario import Scenario
@@ -59,7 +60,7 @@ def collect_result(
     ctl = {i: load_npz(Path(signals_dir) / f"controller_{i}.npz") for i in fids}
     missing = [i for i, v in veh.items() if v is None]
     if missing:
-        raise FileNotFoundError(f"vehicle logs missing for vehicles {missing} in {vehicles_dir}")
+        raise ProcessLost(f"vehicle logs missing for vehicles {missing} in {vehicles_dir}")
     K = min(v["t"].shape[0] for v in veh.values()) - 1
     K1 = K + 1
     nl = len(lids)

@@ -36,6 +36,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fomuav_link.errors import ConfigError
+from fomuav_link.kinds import PROCESS_LOSS_POLICIES
+
 __all__ = [
     "ProcessSpec",
     "ProcessOutcome",
@@ -185,8 +188,8 @@ class Supervisor:
         suspect_s: float = 2.0,
         sched_batch: bool = True,
     ):
-        if policy not in ("abort", "continue"):
-            raise ValueError(f"run.on_process_loss: must be 'abort' or 'continue', got {policy!r}")
+        if policy not in PROCESS_LOSS_POLICIES:
+            raise ConfigError(f"run.on_process_loss: must be one of {PROCESS_LOSS_POLICIES}, got {policy!r}")
         self.specs = list(specs)
         self.bus = bus
         self.policy = policy

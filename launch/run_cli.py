@@ -313,7 +313,7 @@ def run_distributed(
         (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
         try:
             result = collect_result(sc, out / "vehicles", out / "signals", RunStatus(sres.status), sres.message, info)
-        except FileNotFoundError as exc:
+        except ProcessLost as exc:  # the vehicles wrote no logs
             sres.message += f"; no result: {exc}"
         else:
             rtf = info["statistics"]["totals"].get("real_time_factor")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from fomuav_link.errors import ConfigError
 from fomuav_link.scenario import Scenario, load_scenario, parse_scenario, scenario_to_dict
 
 __all__ = ["swarm_scenario", "with_fields"]
@@ -39,7 +40,7 @@ def swarm_scenario(
 ) -> Scenario:
     """Example 2 scaled to ``n_followers`` followers and ``n_leaders`` leaders (see the module doc)."""
     if n_followers < 1 or n_leaders < 1:
-        raise ValueError(f"n_followers, n_leaders: need at least one of each, got {n_followers}, {n_leaders}")
+        raise ConfigError(f"n_followers, n_leaders: need at least one of each, got {n_followers}, {n_leaders}")
     base = scenario_to_dict(load_scenario("example2"))
     base.pop("followers")
     base["name"] = name or f"swarm{n_followers}x{n_leaders}"

@@ -71,7 +71,7 @@ def parse_ids(text: str, follower_ids: tuple[int, ...]) -> tuple[int, ...]:
             if "-" in part:
                 a, b = part.split("-", 1)
                 if int(b) < int(a):
-                    raise ValueError
+                    raise ConfigError(f"--ids: a range must go upwards, got {part!r}")
                 ids.extend(range(int(a), int(b) + 1))
             else:
                 ids.append(int(part))

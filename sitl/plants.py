@@ -64,6 +64,8 @@ def make_plant(spec: str | PlantSpec, scenario: Scenario, vehicle_ids: Sequence[
     ids = list(scenario.follower_ids if vehicle_ids is None else vehicle_ids)
     if ps.kind == "python":
         return FractionalPlant.from_scenario(scenario, ids)
+    if ps.path is not None and not ps.path.is_file():
+        raise ConfigError(f"--plant {ps}: no such FMU file")
     try:
         fmu_plant = importlib.import_module("fomuav_link.fmu.plant").FMUPlant
     except (ImportError, AttributeError) as exc:

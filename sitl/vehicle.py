@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from fomuav_link.errors import report_internal
 from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
@@ -150,6 +151,7 @@ class VehicleEndpoint:
                     self.ignored[r.name] += 1
             except Exception as exc:  # a bug or a message shape we did not foresee: never fatal
                 self.ep.reject("internal_error")
+                report_internal(f"vehicle {self.p.vehicle_id} handling {r.name}", exc)
                 self.status(SEV_WARNING, f"internal error on {r.name}: {type(exc).__name__}"[:50])
 
     def _setpoint(self, r: Received, k: int, finished: bool) -> None:

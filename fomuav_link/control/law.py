@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UsageError
 from ..scenario import ControllerSpec
 from .adaptation import FractionalAdaptiveLaw
 from .base import ControlOutput
@@ -134,7 +134,7 @@ class AdaptiveSlidingMode:
     def step(self, k: int, e: np.ndarray, ev: np.ndarray, x: np.ndarray, v: np.ndarray) -> ControlOutput:
         """One control step (k = 0, 1, ... in order); see the module docstring for the law."""
         if k != self._k:
-            raise ConfigError(f"k: controller steps must come in order, expected {self._k}, got {k}")
+            raise UsageError(f"k: controller steps must come in order, expected {self._k}, got {k}")
         spec = self.spec
         s = self.surface.step(e, ev)
         m_hat = self.m_hat

@@ -26,7 +26,7 @@ import numpy as np
 
 from fomuav_link.timebase import delay_steps
 
-from ..errors import ConfigError, NumericalError
+from ..errors import ConfigError, NumericalError, UsageError
 
 __all__ = ["interpolate", "query_time", "DelayedHistory", "HistoryRing"]
 
@@ -154,7 +154,7 @@ class DelayedHistory:
         held = np.sort(self._steps[self._steps >= 0])
         i = int(np.searchsorted(held, ka, side="right"))
         if i == 0:
-            raise ConfigError(
+            raise UsageError(
                 f"t: step {ka} is older than the history holds (oldest {int(held[0])}, capacity {self._cap} steps)"
             )
         return int(held[i - 1]), int(held[i]) if i < len(held) else int(held[i - 1])
@@ -162,13 +162,13 @@ class DelayedHistory:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The neighbour's ``(x (3,), v (3,))`` at simulated time ``t`` s (see the module doc)."""
         if self._newest is None or self._first is None:
-            raise ConfigError("t: the history holds no sample yet")
+            raise UsageError("t: the history holds no sample yet")
         t = float(t)
         k0, x0, v0 = self._first
         if t <= k0 * self.dt:
             return x0.copy(), v0.copy()
         if t > self._newest * self.dt:
-            raise ConfigError(
+            raise UsageError(
                 f"t: {t} s is beyond the newest sample (step {self._newest}, {self._newest * self.dt} s); wait until ready(t)"
             )
         ka = _locate(t, self.dt)
@@ -221,7 +221,7 @@ class HistoryRing:
         if x.shape != shape or v.shape != shape:
             raise ConfigError(f"x, v: must have shape {shape}, got {x.shape}, {v.shape}")
         if self._newest is not None and k != self._newest + 1:
-            raise ConfigError(f"k: steps must be consecutive, got {k} after {self._newest}")
+            raise UsageError(f"k: steps must be consecutive, got {k} after {self._newest}")
         if self._first_k is None:
             self._first_k = int(k)
             self._first_x, self._first_v = x.copy(), v.copy()
@@ -233,16 +233,16 @@ class HistoryRing:
     def at(self, agents, t) -> tuple[np.ndarray, np.ndarray]:
         """States of ``agents`` (M,) int rows at times ``t`` (M,) s: ``(x (M, 3), v (M, 3))``."""
         if self._newest is None or self._first_k is None:
-            raise ConfigError("t: the history holds no sample yet")
+            raise UsageError("t: the history holds no sample yet")
         agents = np.asarray(agents, dtype=np.intp)
         t = np.broadcast_to(np.asarray(t, dtype=np.float64), agents.shape)
         t_first, t_new = self._first_k * self.dt, self._newest * self.dt
         if np.any(t > t_new):
-            raise ConfigError(f"t: {float(t.max())} s is beyond the newest step {self._newest} ({t_new} s)")
+            raise UsageError(f"t: {float(t.max())} s is beyond the newest step {self._newest} ({t_new} s)")
         before = t <= t_first
         ka = _locate_many(np.where(before, t_first, t), self.dt)
         if np.any(ka[~before] < self._newest - self._cap + 1):
-            raise ConfigError(f"t: a query reaches older than the ring holds ({self._cap} steps)")
+            raise UsageError(f"t: a query reaches older than the ring holds ({self._cap} steps)")
         kb = np.minimum(ka + 1, self._newest)
         sa, sb = ka % self._cap, kb % self._cap
         ta, tb = ka * self.dt, (ka + 1) * self.dt

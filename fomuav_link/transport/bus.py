@@ -42,7 +42,7 @@ import numpy as np
 
 from fomuav_link.timebase import delay_steps
 
-from ..errors import ConfigError, ProcessLost
+from ..errors import ConfigError, ProcessLost, StepTimeout, report_internal
 
 __all__ = [
     "STATE_DTYPE",
@@ -60,6 +60,7 @@ __all__ = [
 #: One record of the state stream as a numpy structured dtype (little-endian, 64 bytes).
 STATE_DTYPE = np.dtype([("k", "<i8"), ("t", "<f8"), ("x", "<f8", (3,)), ("v", "<f8", (3,))])
 _NO_RECORDS = np.empty(0, dtype=STATE_DTYPE)
+_TRACEBACKS = 5  # callback errors written with their traceback; the rest are only counted
 _NO_RECORDS.flags.writeable = False
 
 
@@ -216,8 +217,11 @@ class CallbackErrors:
             except Exception as exc:
                 with self._lock:
                     self.count += 1
-                    if not self.first:
+                    first = not self.first
+                    if first:
                         self.first = f"{type(exc).__name__}: {exc}"
+                if first or self.count <= _TRACEBACKS:  # the first few with their tracebacks
+                    report_internal(f"a bus callback (error {self.count})", exc)
 
         return guarded
 
@@ -277,7 +281,7 @@ class StateInbox:
         """Block until ``newest(uav) >= needs[uav]`` for every source in ``needs``.
 
         Raises :class:`ProcessLost` naming a needed source that was lost (or finished before
-        reaching the step), :class:`TimeoutError` after ``timeout`` s of wall time.
+        reaching the step), :class:`~fomuav_link.errors.StepTimeout` after ``timeout`` s of wall time.
         """
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._cond:
@@ -300,7 +304,7 @@ class StateInbox:
                     return
                 remaining = None if deadline is None else deadline - time.monotonic()
                 if remaining is not None and remaining <= 0:
-                    raise TimeoutError(
+                    raise StepTimeout(
                         "waiting for neighbour steps: "
                         + ", ".join(f"uav {u} needs {needs[u]} has {self._newest[u]}" for u in missing)
                     )
@@ -379,6 +383,7 @@ class MemoryBusSession:
     def __init__(self, bus: MemoryBus):
         self.bus = bus
         self.closed = False
+        self.callback_errors = bus.callback_errors  # the StateBus protocol's counter
         self._tokens: list[int] = []
         self._inboxes: list[tuple[int, StateInbox]] = []
         self._watchers: list[Callable[[int, bool], None]] = []

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ConfigError, ProtocolError
 from ..kinds import SETPOINT_KINDS
 
 __all__ = [
@@ -118,7 +119,7 @@ def attitude_to_force(q, thrust: float, max_thrust: float) -> np.ndarray:
     w, x, y, z = (float(c) for c in q)
     n = np.sqrt(w * w + x * x + y * y + z * z)
     if not np.isfinite(n) or n == 0.0:
-        raise ValueError("quaternion must be finite and non-zero")
+        raise ProtocolError("quaternion must be finite and non-zero")
     w, x, y, z = w / n, x / n, y / n, z / n
     # third column of R(q) is the body z axis in NED; thrust acts along -z_b
     zb = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
@@ -144,4 +145,4 @@ def setpoint_roundtrip(u_c, kind: str, m_u, g: float, max_thrust) -> np.ndarray:
             q, thrust = force_to_attitude(flat[i], float(tmax[i]))
             out[i] = attitude_to_force(f32(q), float(f32(thrust)), float(tmax[i]))
         return out.reshape(u.shape)
-    raise ValueError(f"setpoint kind must be one of {SETPOINT_KINDS}, got {kind!r}")
+    raise ConfigError(f"controller.setpoint: must be one of {SETPOINT_KINDS}, got {kind!r}")

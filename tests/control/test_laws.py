@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fomuav_link.control import BASELINE, FTAG, PUBLISHED, make_controller
-from fomuav_link.errors import ConfigError
+from fomuav_link.errors import ConfigError, UsageError
 from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict
 
 
@@ -43,7 +43,7 @@ def test_step_zero_is_the_printed_formula(kind):
     u[:, 2] += c.m_hat0 * sc.model.g
     assert np.allclose(out.s, s, rtol=1e-15) and np.allclose(out.u_c, u, rtol=1e-15)
     assert np.array_equal(out.m_hat, [c.m_hat0] * 2) and np.array_equal(out.nn, np.zeros((2, 3)))
-    with pytest.raises(ConfigError, match="in order"):
+    with pytest.raises(UsageError, match="in order"):
         ctrl.step(5, e, ev, e, e)
 
 

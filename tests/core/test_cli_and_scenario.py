@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import fomuav_link
-from fomuav_link.errors import ConfigError, ScenarioError
+from fomuav_link.errors import ScenarioError
 from fomuav_link.scenario import apply_overrides, load_scenario, parse_scenario, scenario_to_dict
 
 
@@ -66,7 +66,6 @@ def test_bad_fields_are_named(mutate, path, words):
         parse_scenario(d)
     assert info.value.path == path
     assert words in str(info.value)
-    assert isinstance(info.value, (ConfigError, ValueError))
 
 
 def test_overrides_apply_after_the_file():

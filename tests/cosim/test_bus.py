@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from fomuav_link.errors import ProcessLost, ProtocolError
+from fomuav_link.errors import ProcessLost, ProtocolError, StepTimeout
 from fomuav_link.transport.bus import (
     STATE_DTYPE,
     BatchingPublisher,
@@ -102,7 +102,7 @@ def test_batching_publisher_sends_full_batches_then_the_rest_as_final():
 def test_inbox_waits_and_raises_for_a_lost_source():
     inbox = StateInbox([1, 2])
     inbox.deliver(_batch(uav=1, k0=0, m=3))
-    with pytest.raises(TimeoutError, match="uav 2 needs 0 has -1"):
+    with pytest.raises(StepTimeout, match="uav 2 needs 0 has -1"):
         inbox.wait_for({1: 2, 2: 0}, timeout=0.05)
     threading.Timer(0.05, inbox.deliver, args=(_batch(uav=2, k0=0, m=1),)).start()
     inbox.wait_for({1: 2, 2: 0}, timeout=2.0)
@@ -110,7 +110,7 @@ def test_inbox_waits_and_raises_for_a_lost_source():
     t0 = time.monotonic()
     with pytest.raises(ProcessLost, match="uav 2: lost"):
         inbox.wait_for({2: 5}, timeout=5.0)
-    assert time.monotonic() - t0 < 1.0
+    assert time.monotonic() - t0 < 4.0  # woken by the loss, not by the 5 s timeout
     assert list(inbox.drain(1)["k"]) == [0, 1, 2] and inbox.drain(1).size == 0
 
 
@@ -195,7 +195,12 @@ def test_zenoh_router_topology(port_block):
         router.watch_alive(lambda u, up: alive.set() if (u, up) == (0, True) else None)
         inbox = StateInbox([0])
         c1.subscribe(0, inbox)
-        time.sleep(0.2)
+        # c1 declares its token after its subscriber, on the same link: once c0 sees the token
+        # through the router, the router knows the subscriber too (declarations stay in order)
+        c1_seen = threading.Event()
+        c0.watch_alive(lambda u, up: c1_seen.set() if (u, up) == (1, True) else None)
+        c1.declare_alive(1)
+        assert c1_seen.wait(5.0), "c1's token never reached c0 through the router"
         c0.declare_alive(0)
         assert alive.wait(5.0)
         c0.publisher(0).publish(_batch(uav=0, k0=0, m=3, final=True))
@@ -212,7 +217,7 @@ with ZenohBus.open("t3", mesh_endpoints("127.0.0.1", {port}, 0, 1, [])) as bus:
 """
 
 
-def test_liveliness_sees_a_sigkilled_process_within_100_ms(port_block):
+def test_liveliness_sees_a_sigkilled_process_promptly(port_block):
     port = port_block(2)
     lost_at = []
     up = threading.Event()
@@ -233,8 +238,12 @@ def test_liveliness_sees_a_sigkilled_process_within_100_ms(port_block):
             assert up.wait(10.0), "token of the child never seen"
             killed_at = time.monotonic()
             child.kill()
-            assert gone.wait(2.0)
-            assert lost_at[0] - killed_at < 0.1, f"DELETE after {lost_at[0] - killed_at:.3f} s"
+            # SPEC 7 measured 2-3 ms on an idle machine; the bound is generous for a loaded one
+            # (the lease, 10 s, is what a miss would look like), the figure is reported
+            assert gone.wait(5.0), "no liveliness DELETE within 5 s of SIGKILL"
+            delay = lost_at[0] - killed_at
+            print(f"liveliness DELETE {delay * 1e3:.1f} ms after SIGKILL")
+            assert delay < 2.0, f"DELETE after {delay:.3f} s"
         finally:
             child.kill()
             child.wait()

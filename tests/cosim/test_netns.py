@@ -54,6 +54,7 @@ def namespace():
         subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
+@pytest.mark.slow
 def test_half_the_processes_in_another_namespace_match_the_simulation(tmp_path, namespace, port_block):
     ns, host = namespace
     sc = apply_overrides(swarm_scenario(3, 1, duration=0.5), switching="boundary")

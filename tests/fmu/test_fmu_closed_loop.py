@@ -9,12 +9,14 @@ The 60 s runs, sign and boundary switching, are in bench/fmu.py --agreement.
 """
 
 import numpy as np
+import pytest
 from fomuav_link.fmu.plant import FMUPlant
 
 from fomuav_link.scenario import apply_overrides, load_scenario
 from fomuav_link.sim import simulate
 
 
+@pytest.mark.slow
 def test_example2_closed_loop_20s_with_boundary_layer_is_bit_identical(fractional_fmu):
     sc = apply_overrides(load_scenario("example2"), duration=20.0, switching="boundary")
     assert sc.controller.switching == "boundary"

@@ -72,6 +72,7 @@ def _pd_force(x, v, x_hold, m_guess, gz):
     return u
 
 
+@pytest.mark.slow
 def test_open_loop_recorded_inputs_match_the_python_plant(fractional_fmu):
     """Example 2 vehicles (faults, payload step at 10 s, disturbances), soe memory, 60 s at
     dt = 10 ms with 10 plant substeps: the inputs recorded from the Python run, fed to both."""

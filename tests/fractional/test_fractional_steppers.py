@@ -24,6 +24,7 @@ def _gl_run(a, h, T, y0, rhs, memory="soe"):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_pi_relaxation_meets_the_spec_accuracy_over_sixty_seconds():
     # SPEC section 7: 1.2e-7 at h = 1e-3 over [0, 60]; the brief asks <= 1e-6
     a, h = 0.9, 1e-3
@@ -97,6 +98,7 @@ def test_fractional_double_integrator_overshoots_like_e_2a():
     assert -0.70 < np.min(y[:, 0]) < -0.62
 
 
+@pytest.mark.slow
 def test_soe_matches_full_memory_over_1e5_steps():
     # D^0.9 y = -y + sin t, h = 1e-3 over 100 s (1e5 steps), GL stepper (one
     # history per stepper keeps the full-memory reference affordable)

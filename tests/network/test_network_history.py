@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fomuav_link.errors import ConfigError
+from fomuav_link.errors import ConfigError, UsageError
 from fomuav_link.network import DelayedHistory, HistoryRing, interpolate, query_time
 
 
@@ -65,10 +65,10 @@ def test_delayed_history_samples_interpolation_and_edges():
     ka = 26  # 0.35 - 0.085 = 0.265 s
     assert _bits(x) == _bits(interpolate(t, ka * dt, xs[ka], (ka + 1) * dt, xs[ka + 1]))
     assert _bits(v) == _bits(interpolate(t, ka * dt, vs[ka], (ka + 1) * dt, vs[ka + 1]))
-    with pytest.raises(ConfigError, match="beyond the newest sample"):
+    with pytest.raises(UsageError, match="beyond the newest sample"):
         hist.at(39 * dt + 1e-9)
     assert hist.ready(39 * dt) and not hist.ready(40 * dt)
-    with pytest.raises(ConfigError, match="older than"):
+    with pytest.raises(UsageError, match="older than"):
         hist.at(5 * dt)
     first, _, _ = _filled(dt, steps=5)
     x, v = first.at(-0.08)  # before the first sample: the first sample
@@ -113,9 +113,9 @@ def test_ring_buffer_is_bit_identical_to_delayed_history():
             assert _bits(rx[r]) == _bits(hx) and _bits(rv[r]) == _bits(hv), (k, a, t)
             checked += 1
     assert checked == steps * 12
-    with pytest.raises(ConfigError, match="beyond the newest"):
+    with pytest.raises(UsageError, match="beyond the newest"):
         ring.at([0], [steps * dt])
-    with pytest.raises(ConfigError, match="older than"):
+    with pytest.raises(UsageError, match="older than"):
         ring.at([0], [(steps - 30) * dt])
-    with pytest.raises(ConfigError, match="consecutive"):
+    with pytest.raises(UsageError, match="consecutive"):
         ring.add(steps + 1, np.zeros((n, 3)), np.zeros((n, 3)))

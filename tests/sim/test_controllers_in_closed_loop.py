@@ -22,6 +22,7 @@ def _worse(a: float, b: float) -> bool:
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
+@pytest.mark.slow
 def test_ftag_beats_baseline(runs, name):
     f, b = compute_metrics(runs(name, "ftag")), compute_metrics(runs(name, "baseline"))
     assert f.status == b.status == "completed"
@@ -59,6 +60,7 @@ def test_ftag_contains_the_followers(runs, name, hull_bound):
     assert np.ptp(r.x[-1, :, 0]) > 1.0 or np.ptp(r.x[-1, :, 1]) > 1.0
 
 
+@pytest.mark.slow
 def test_mass_law_sign_the_derived_one_does_better(variant_runs):
     right = compute_metrics(variant_runs("example2", replace_variant(FTAG, use_nn=False), 15.0))
     wrong = compute_metrics(variant_runs("example2", replace_variant(FTAG, use_nn=False, mass_sign=+1.0), 15.0))
@@ -66,6 +68,7 @@ def test_mass_law_sign_the_derived_one_does_better(variant_runs):
     assert right.payload_error_m_over_g3_steady < 0.5 * wrong.payload_error_m_over_g3_steady
 
 
+@pytest.mark.slow
 def test_nn_law_sign_the_derived_one_does_better(variant_runs):
     # mass fixed (as baseline), only the NN compensates the unknown weight
     right = compute_metrics(variant_runs("example2", replace_variant(FTAG, adapt_mass=False), 15.0))
@@ -86,6 +89,7 @@ def test_published_runs_to_a_status_and_leaves_the_hull(runs):
     assert m.hull_distance_steady > 1.0
 
 
+@pytest.mark.slow
 def test_example2_hull_distance_is_the_delay_lag(make_scenario):
     """With one control step of delay instead of 80 ms, Example 2's followers sit within 0.1 m of
     the current hull: the 0.19 m at 80 ms is the lag behind the rotating segment, not a bias."""

@@ -130,6 +130,7 @@ class _FailingPlant(FractionalPlant):
         return out
 
 
+@pytest.mark.slow
 def test_divergence_ends_the_run_with_a_status_not_an_exception(make_scenario, tmp_path):
     sc = make_scenario("example1", "ftag", 1.0)
     r = simulate(sc, plant=_FailingPlant.from_scenario(sc))
@@ -139,6 +140,7 @@ def test_divergence_ends_the_run_with_a_status_not_an_exception(make_scenario, t
     assert metrics.status == "diverged" and (tmp_path / "report.md").exists()
 
 
+@pytest.mark.slow
 def test_fomuav_sim_end_to_end_writes_the_run_directory(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
@@ -171,6 +173,7 @@ def test_fomuav_sim_rejects_a_bad_scenario_with_exit_2(tmp_path):
     assert proc.returncode == 2 and "--plant" in proc.stderr
 
 
+@pytest.mark.slow
 def test_fomuav_compare_end_to_end(tmp_path):
     proc = subprocess.run(
         [FOMUAV, "compare", "example1", "--duration", "0.5", "--out", str(tmp_path), "--no-plots", "--no-csv"],

@@ -44,8 +44,10 @@ def test_vehicle_and_controller_endpoints(tmp_path):
             (lpn,) = _drain(ctl, 1)
             assert (lpn.msg.x, lpn.msg.z, lpn.sysid, lpn.compid) == (1.5, -3.5, 1, 1)
             assert [ctl.seq, veh.seq] == [2, 2]  # one sequence for fast and pymavlink packets
-        time.sleep(0.35)
-        assert veh.expire_peers() == [ctl_addr] and veh.peers == () and veh.peers_dropped == 1
+        assert veh.expire_peers(now=time.monotonic() + 0.1) == []  # heard within peer_timeout
+        assert (
+            veh.expire_peers(now=time.monotonic() + 0.35) == [ctl_addr] and veh.peers == () and veh.peers_dropped == 1
+        )
     log = read_tlog(tmp_path / "v.tlog")
     assert [codec.split_frames(r.packet)[0][0].msg_id for r in log.records] == [84, 0, 32]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import clean_scenario_dict
-from mavclient import Client, stop
+from mavclient import Client, free_port_block, stop
+from sitl_scenarios import clean_scenario_dict
 
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import parse_scenario
@@ -47,6 +47,18 @@ def test_fmu_plant_matches_python_plant(scenario_file, vehicles, plant_fmu):
 def test_missing_fmu_is_a_clear_error(tmp_path, capsys):
     from fomuav_link.cli import main as fomuav_main
 
-    rc = fomuav_main(["sitl", "--id", "0", "--plant", f"fmu:{tmp_path / 'nope.fmu'}", "--log-dir", str(tmp_path)])
+    port = free_port_block(1)
+    argv = [
+        "sitl",
+        "--id",
+        "0",
+        "--port",
+        str(port),
+        "--plant",
+        f"fmu:{tmp_path / 'nope.fmu'}",
+        "--log-dir",
+        str(tmp_path),
+    ]
+    rc = fomuav_main(argv)
     err = capsys.readouterr().err
-    assert rc in (1, 2) and "nope.fmu" in err
+    assert rc == 2 and "nope.fmu" in err and "no such FMU file" in err

@@ -12,9 +12,9 @@ import random
 from collections import Counter
 
 import numpy as np
-from conftest import clean_scenario_dict
 from mavclient import Client, stop
 from pymavlink.dialects.v20 import common as mavlink2
+from sitl_scenarios import clean_scenario_dict
 
 from fomuav_link.scenario import dump_scenario_toml, parse_scenario
 from fomuav_link.transport.wire import TYPEMASK_FORCE_SET as FORCE_SET

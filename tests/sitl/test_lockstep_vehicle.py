@@ -13,8 +13,8 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import PAYLOAD, clean_scenario_dict
 from mavclient import Client, stop
+from sitl_scenarios import PAYLOAD, clean_scenario_dict
 
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import parse_scenario

@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import clean_scenario_dict
 from fomuav_link.sitl.telemetry import global_position
 from mavclient import Client, free_port_block, spawn_sitl, stop
+from sitl_scenarios import clean_scenario_dict
 
 from fomuav_link.scenario import dump_scenario_toml, parse_scenario
 from fomuav_link.transport import wire

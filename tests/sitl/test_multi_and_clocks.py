@@ -8,8 +8,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import clean_scenario_dict
 from mavclient import Client, stop
+from sitl_scenarios import clean_scenario_dict
 
 from fomuav_link.cli import main as fomuav_main
 from fomuav_link.model.plant import FractionalPlant
