@@ -191,7 +191,8 @@ def test_fomuav_compare_end_to_end(tmp_path):
 
 
 def test_the_simulator_drives_the_fmu_plant_like_the_python_plant(make_scenario):
-    fmu_plant = pytest.importorskip("fomuav_link.fmu.plant", reason="the FMU plant package is not part of this build")
+    from fomuav_link.fmu import plant as fmu_plant  # our own package: fail, never skip
+
     sc = make_scenario("example1", "ftag", 0.5, switching="boundary")
     with fmu_plant.FMUPlant(None, sc) as plant:
         via_fmu = simulate(sc, plant=plant)

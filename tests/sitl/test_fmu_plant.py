@@ -15,7 +15,8 @@ STEPS = 15
 
 @pytest.fixture(scope="module")
 def plant_fmu():
-    build = pytest.importorskip("fomuav_link.fmu.build", reason="the FMU part of the project is not importable")
+    from fomuav_link.fmu import build  # our own package: a broken install must fail, not skip
+
     try:
         build.find_compiler()
     except Exception as exc:  # a real precondition: no C compiler, no FMU
