@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._cli_sim import ProgressBar, add_scenario_arguments, default_out, resolve_scenario
+from ._cli_sim import add_scenario_arguments, default_out, resolve_scenario
+from .progress import Progress
 from .results import RunStatus
 
 __all__ = ["add_arguments", "main", "COMPARED"]
@@ -34,9 +35,13 @@ def main(args: argparse.Namespace) -> int:
     metrics, statuses, notes = {}, {}, []
     for kind in COMPARED:
         scenario = resolve_scenario(args, controller=kind)
-        bar = None if args.quiet else ProgressBar(f"{scenario.name}/{kind}")
-        result = simulate(scenario, progress=bar)
-        m, _ = write_run_directory(result, out / kind, plots=not args.no_plots, csv=not args.no_csv)
+        progress = Progress(f"{scenario.name}/{kind}", scenario.clock.dt, quiet=args.quiet)
+        progress.stepping(scenario.clock.steps)
+        result = simulate(scenario, progress=progress)
+        progress.close()
+        m, _ = write_run_directory(
+            result, out / kind, plots=not args.no_plots, csv=not args.no_csv, phase=progress.phase
+        )
         metrics[kind], statuses[kind] = m, result.status
         line = (
             f"`{kind}`: {result.status.value} at t = {result.t[-1]:.2f} s"

@@ -14,15 +14,15 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 import time
 from pathlib import Path
 
 from .kinds import CONTROLLER_KINDS, MEMORY_KINDS, SWITCHING_KINDS, WIRE_KINDS
+from .progress import Progress
 from .results import RunStatus
 from .scenario import Scenario, apply_overrides, load_scenario
 
-__all__ = ["add_arguments", "main", "add_scenario_arguments", "resolve_scenario", "ProgressBar", "open_plant"]
+__all__ = ["add_arguments", "main", "add_scenario_arguments", "resolve_scenario", "open_plant"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +37,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="run directory (default: runs/<command>-<scenario>-<time>)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the npz is always written)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress (phases and stepping progress on stderr otherwise)"
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,27 +64,6 @@ def resolve_scenario(args: argparse.Namespace, controller: str | None = None) ->
 def default_out(command: str, scenario: Scenario, suffix: str = "") -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{command}-{scenario.name}{suffix}-{stamp}"
-
-
-class ProgressBar:
-    """A one-line progress bar on a stream (stderr), drawn only when it is a terminal."""
-
-    def __init__(self, label: str, stream=None, width: int = 30):
-        self.stream = stream if stream is not None else sys.stderr
-        self.label, self.width = label, width
-        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._t0 = time.perf_counter()
-
-    def __call__(self, k: int, steps: int) -> None:
-        if not self.enabled or steps <= 0:
-            return
-        frac = min(1.0, k / steps)
-        n = int(round(frac * self.width))
-        el = time.perf_counter() - self._t0
-        self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] {100 * frac:5.1f}% {el:6.1f}s")
-        if k >= steps:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 @contextlib.contextmanager
@@ -111,11 +92,13 @@ def main(args: argparse.Namespace) -> int:
 
     scenario = resolve_scenario(args, controller=args.controller)
     out = args.out or default_out("sim", scenario, f"-{scenario.controller.kind}")
-    bar = None if args.quiet else ProgressBar(f"{scenario.name}/{scenario.controller.kind}")
+    progress = Progress(f"{scenario.name}/{scenario.controller.kind}", scenario.clock.dt, quiet=args.quiet)
     with open_plant(args.plant, scenario) as plant:
-        result = simulate(scenario, plant=plant, wire=args.wire, progress=bar)
+        progress.stepping(scenario.clock.steps)
+        result = simulate(scenario, plant=plant, wire=args.wire, progress=progress)
+    progress.close()
     result.info["plant"] = args.plant if args.plant != "python" else "FractionalPlant"
-    metrics, _ = write_run_directory(result, out, plots=not args.no_plots, csv=not args.no_csv)
+    metrics, _ = write_run_directory(result, out, plots=not args.no_plots, csv=not args.no_csv, phase=progress.phase)
     print(
         f"{scenario.name} / {scenario.controller.kind}: {result.status.value} after {result.t[-1]:.2f} s simulated "
         f"({result.info['wall_time_s']:.1f} s wall, {result.info['real_time_factor']:.1f}x real time)"

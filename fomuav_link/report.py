@@ -17,6 +17,7 @@ ours (they are anchors, never targets).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 from .metrics import Metrics, compute_metrics, definitions_markdown, markdown_cell, metric_definitions
@@ -84,9 +85,16 @@ def run_report_markdown(result: RunResult, metrics: Metrics, plots: list[str] | 
 
 
 def write_run_directory(
-    result: RunResult, directory: str | Path, *, plots: bool = True, csv: bool = True
+    result: RunResult,
+    directory: str | Path,
+    *,
+    plots: bool = True,
+    csv: bool = True,
+    phase: Callable[[str], None] | None = None,
 ) -> tuple[Metrics, list[Path]]:
-    """Write the whole run directory; returns the metrics and the files written."""
+    """Write the whole run directory; returns the metrics and the files written. ``phase(text)``
+    is told what is being written (``Progress.phase``)."""
+    say = phase or (lambda _text: None)
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     metrics = compute_metrics(result)
@@ -97,9 +105,13 @@ def write_run_directory(
     p = d / "metrics.json"
     p.write_text(metrics.to_json() + "\n")
     written.append(p)
+    say("writing time series (timeseries.npz" + (", .csv)" if csv else ")"))
     written += result.save(d, csv=csv)
+    if plots:
+        say("writing plots")
     pngs = write_plots(result, d) if plots else []
     written += pngs
+    say("writing report.md")
     p = d / "report.md"
     p.write_text(run_report_markdown(result, metrics, [str(x) for x in pngs]))
     written.append(p)

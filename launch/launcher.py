@@ -46,7 +46,12 @@ __all__ = [
     "Supervisor",
     "fomuav_argv",
     "describe_returncode",
+    "log_tail",
+    "log_cause",
 ]
+
+TAIL_LINES = 10  # lines of a lost process's log shown on the terminal and kept in processes.json
+_CAUSE_WORDS = ("error", "errno", "failed", "exception", "traceback", "refused", "cannot", "lost")
 
 
 def _batch_schedule(pid: int) -> bool:
@@ -73,6 +78,30 @@ def describe_returncode(rc: int | None) -> str:
         except ValueError:
             return f"killed by signal {-rc}"
     return f"exit status {rc}"
+
+
+def log_tail(path: str | Path, lines: int = TAIL_LINES, max_bytes: int = 65536) -> list[str]:
+    """The last ``lines`` non-empty lines of the log at ``path`` (read from its last ``max_bytes``;
+    an absent or unreadable log gives ``["(log <path>: <why>)"]``)."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - max_bytes))
+            text = fh.read().decode("utf-8", errors="replace")
+    except OSError as exc:
+        return [f"(log {path}: {exc.strerror or exc})"]
+    return [ln.rstrip() for ln in text.splitlines() if ln.strip()][-lines:]
+
+
+def log_cause(tail: Sequence[str]) -> str:
+    """The line of ``tail`` that most likely says why a process failed: the last one naming an
+    error (``Errno``, ``Error``, ``failed``, ...), else the last line, else ``""``."""
+    for line in reversed(tail):
+        low = line.lower()
+        if any(w in low for w in _CAUSE_WORDS):
+            return line.strip()
+    return tail[-1].strip() if tail else ""
 
 
 @dataclass(frozen=True)
@@ -109,6 +138,7 @@ class ProcessOutcome:
     detected_by: str = ""
     detected_at: float | None = None
     exited_at: float | None = None
+    log_tail: list[str] = field(default_factory=list)  # a lost process's last log lines
 
     @property
     def status(self) -> str:
@@ -147,6 +177,7 @@ class SupervisionResult:
                     "detected_by": o.detected_by,
                     "detected_at": o.detected_at,
                     "exited_at": o.exited_at,
+                    "log_tail": o.log_tail,
                 }
                 for o in self.outcomes
             ],
@@ -360,7 +391,12 @@ class Supervisor:
         detail = f"{spec.name} (pid {o.pid}) lost{' ' + phase if phase else ''}: {o.reason}"
         if o.detected_by == "liveliness":
             detail += f"; process {how}"
-        return f"{detail}; detected by {o.detected_by}; log {spec.log}"
+        cause = log_cause(log_tail(spec.log)) if rc is not None else ""
+        return (
+            f"{detail}; detected by {o.detected_by}"
+            + (f"; its log says: {cause}" if cause else "")
+            + (f"; log {spec.log}")
+        )
 
     def supervise(self, total_steps: int) -> SupervisionResult:
         """Run until every finishing process exited 0, a loss (abort policy), a signal or a stall."""
@@ -439,6 +475,12 @@ class Supervisor:
         for o, p in zip(self._outcomes, self._procs):
             if o.exited_at is None and p.poll() is not None:
                 o.returncode, o.exited_at = p.returncode, now
+
+    def keep_log_tails(self) -> None:
+        """Store the last lines of every lost process's log in its outcome (call after stop())."""
+        for o in self._outcomes:
+            if o.lost:
+                o.log_tail = log_tail(o.log)
 
     def close(self) -> None:
         """Stop what still runs, close every log, restore the signal handlers."""

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -44,6 +43,7 @@ from fomuav_link.kinds import (
     VEHICLE_PROCESSES,
     ZENOH_TOPOLOGIES,
 )
+from fomuav_link.progress import Progress
 from fomuav_link.scenario import (
     Scenario,
     apply_overrides,
@@ -106,7 +106,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress (phases and stepping progress on stderr otherwise)"
+    )
 
 
 def resolve_run_scenario(args) -> Scenario:
@@ -238,13 +240,17 @@ def run_distributed(
     out: Path,
     opt: RunOptions = RunOptions(),
     *,
-    progress=None,
+    progress: Progress | None = None,
     write_outputs: bool = True,
     plots: bool = True,
     csv: bool = True,
 ) -> DistributedRun:
-    """Run ``sc`` as processes (see the module docstring) and write the run directory in ``out``."""
+    """Run ``sc`` as processes (see the module docstring) and write the run directory in ``out``;
+    ``progress`` (default: quiet) is told the phases and the steps reached."""
     from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints
+
+    if progress is None:
+        progress = Progress("run", sc.clock.dt, quiet=True)
 
     out = Path(out)
     for sub in ("vehicles", "signals", "logs"):
@@ -266,7 +272,11 @@ def run_distributed(
     }
     mon_ep = monitor_endpoints(z.host, z.base_port, n_uav, z.topology, lease_ms=opt.lease_ms)
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    on_progress = (lambda k: progress(k, steps)) if progress is not None else None
+    progress.phase(
+        f"starting {len(specs)} processes ({len(sc.followers)} vehicles in "
+        + ("one emulator" if sc.run.vehicle_processes == "one" else "their own processes")
+        + f", {len(sc.leaders)} leader(s), {len(sc.followers)} controllers; logs in {out / 'logs'})"
+    )
     with ZenohBus.open(z.run, mon_ep) as bus:
         sup = Supervisor(
             specs,
@@ -276,7 +286,7 @@ def run_distributed(
             stall_s=opt.stall_s,
             env=opt.env,
             progress_uavs=sorted({sc.follower_ids[0], sc.follower_ids[-1]}),
-            on_progress=on_progress,
+            on_progress=lambda k: progress(k, steps),
         )
         with sup:
             sup.start()
@@ -291,8 +301,15 @@ def run_distributed(
                 sres = SupervisionResult("interrupted", "interrupted while starting", sup._outcomes, 0.0)
                 start_s = time.monotonic() - wall0
             else:
+                progress.phase(f"all {len(specs)} processes alive after {start_s:.1f} s")
+                progress.stepping(steps)
                 sres = sup.supervise(steps)
+            if sres.status == "completed":
+                progress(steps, steps)
+            progress.close()
+            progress.phase(f"{sres.status}; stopping the processes")
             sup.stop()
+            sup.keep_log_tails()
             sres.start_s = start_s
         info["callback_errors_monitor"] = bus.callback_errors.count
     info["wall_s"] = time.monotonic() - wall0
@@ -309,6 +326,7 @@ def run_distributed(
 
         from .gather import collect_result, run_statistics
 
+        progress.phase("reading the logs (vehicles/, signals/)")
         info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
         (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
         try:
@@ -320,24 +338,23 @@ def run_distributed(
             if rtf is not None and sres.status == "completed":
                 result.info["real_time_factor"] = rtf
             result.info["wall_time_s"] = sres.elapsed_s
-            metrics, _ = write_run_directory(result, out, plots=plots, csv=csv)
+            metrics, _ = write_run_directory(result, out, plots=plots, csv=csv, phase=progress.phase)
     return DistributedRun(sres, result, metrics, out, info)
 
 
 def main(args) -> int:
-    from fomuav_link._cli_sim import ProgressBar, default_out
+    from fomuav_link._cli_sim import default_out
 
     sc = resolve_run_scenario(args)
     parse_plant_spec(args.plant)  # early ConfigError for bad specs
     if args.signals_every < 0:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
     out = args.out or default_out("run", sc, f"-{sc.controller.kind}")
-    bar = None if args.quiet else ProgressBar(f"{sc.name}/{sc.controller.kind} ({sc.clock.mode})")
+    progress = Progress(f"{sc.name}/{sc.controller.kind} ({sc.clock.mode})", sc.clock.dt, quiet=args.quiet)
     opt = RunOptions(plant=args.plant, zenoh_config=args.zenoh_config, signals_every=args.signals_every)
-    run = run_distributed(sc, out, opt, progress=bar, plots=not args.no_plots, csv=not args.no_csv)
+    run = run_distributed(sc, out, opt, progress=progress, plots=not args.no_plots, csv=not args.no_csv)
     s = run.supervision
-    if bar is not None and bar.enabled:
-        sys.stderr.write("\n")
+    progress.close()
     rtf = run.result.info.get("real_time_factor") if run.result is not None and sc.clock.mode == "lockstep" else None
     print(
         f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "
@@ -347,6 +364,10 @@ def main(args) -> int:
     )
     if s.message:
         print(f"  {s.message}")
+    for o in s.outcomes:
+        if o.lost and o.log_tail:
+            print(f"  last lines of {o.log} ({o.name}, {o.status}):")
+            print("\n".join(f"    | {line}" for line in o.log_tail))
     if run.metrics is not None:
         m = run.metrics
         print(
