@@ -109,7 +109,7 @@ def write_run_directory(
     written += result.save(d, csv=csv)
     if plots:
         say("writing plots")
-    pngs = write_plots(result, d) if plots else []
+    pngs = write_plots(result, d, metrics) if plots else []
     written += pngs
     say("writing report.md")
     p = d / "report.md"

@@ -216,3 +216,23 @@ def test_the_simulators_slot_lookup_is_network_slot_states(make_scenario):
         ring.add(k, rng.normal(size=(12, 3)), rng.normal(size=(12, 3)))
         for a, b in zip(fast(ring, k), slot_states(ring, table, k)):
             assert np.array_equal(a, b)
+
+
+def test_plot_colours_are_distinct_and_never_the_hulls_black_or_the_leaders_grey():
+    from matplotlib.colors import to_rgb
+
+    from fomuav_link.plots import follower_colors
+
+    for n in (4, 10, 18, 25):
+        rgb = [to_rgb(c) for c in follower_colors(n)]
+        assert len(set(rgb)) == n
+        assert all(max(c) - min(c) > 0.05 for c in rgb), "a grey or black follower colour"
+
+
+def test_the_plots_single_out_the_follower_farthest_from_the_hull_in_steady_state():
+    from fomuav_link.plots import highlighted_follower
+
+    r = _synthetic()
+    r.hull_distance[:, 2] += 0.01  # follower 2 farthest in the steady window
+    r.hull_distance[:10, 1] = 5.0  # follower 1 far only in the transient
+    assert highlighted_follower(r) == 2
