@@ -87,7 +87,7 @@ def open_plant(spec: str, scenario: Scenario):
 
 
 def main(args: argparse.Namespace) -> int:
-    from .report import write_run_directory
+    from .report import summary_lines, write_run_directory
     from .sim import simulate
 
     scenario = resolve_scenario(args, controller=args.controller)
@@ -105,9 +105,7 @@ def main(args: argparse.Namespace) -> int:
     )
     if result.message:
         print(f"  {result.message}")
-    print(
-        f"  rms error {metrics.rms_error:.4g} m, convergence {metrics.convergence_time:.4g} s, "
-        f"steady hull distance {metrics.hull_distance_steady:.4g} m, max |u_xy| {metrics.max_u_horizontal_applied:.4g} N"
-    )
+    for line in summary_lines(metrics):
+        print(f"  {line}")
     print(f"  run directory: {out}")
     return 0 if result.status is RunStatus.COMPLETED else 1

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -26,6 +27,9 @@ __all__ = [
     "Metrics",
     "compute_metrics",
     "metric_definitions",
+    "missing_reasons",
+    "in_degrees",
+    "metrics_document",
     "definitions_markdown",
     "markdown_cell",
 ]
@@ -33,51 +37,108 @@ __all__ = [
 CONVERGENCE_THRESHOLD = 0.1  # m
 
 
-def _m(unit: str, definition: str) -> dict:
-    return {"unit": unit, "definition": definition}
+_NO_SAMPLES = "no finite samples in its window (status {status}, {duration} s simulated)"
+
+
+def _m(unit: str, definition: str, missing: str = _NO_SAMPLES) -> dict:
+    """Field metadata: unit, definition, and why the value can be missing (NaN), a template
+    formatted with the metrics' own values."""
+    return {"unit": unit, "definition": definition, "missing": missing}
+
+
+_NEVER_ENTERED = "max_i ||e_i|| never came within eps = {eps} m"
+_NOT_CONVERGED = (
+    "no convergence: max_i ||e_i|| is above eps = {eps} m at the end (`max_error_final` = {max_error_final} m)"
+)
 
 
 @dataclass(frozen=True)
 class Metrics:
     """The metrics of one run (definitions in the field metadata; see the module docstring)."""
 
-    status: str = field(metadata=_m("", "why the run ended (completed, diverged, ...)"))
-    duration: float = field(metadata=_m("s", "simulated time T reached"))
+    status: str = field(metadata=_m("", "why the run ended (completed, diverged, ...)", missing=""))
+    duration: float = field(metadata=_m("s", "simulated time T reached", missing=""))
     rms_error: float = field(metadata=_m("m", "sqrt(mean over t in [0, T] and i of ||e_i(t)||^2)"))
     rms_error_steady: float = field(metadata=_m("m", "the same over the steady window t >= T/2"))
-    first_entry_time: float = field(metadata=_m("s", "first t with max_i ||e_i(t)|| <= eps"))
+    rms_error_per_degree: float = field(
+        metadata=_m(
+            "m",
+            "sqrt(mean over t in [0, T] and i of (||e_i(t)|| / d_i)^2), d_i = sum_j a_ij + sum_k b_ik the "
+            "weighted in-degree: e_i / d_i is x_i minus the weighted mean of what it hears, so it does not "
+            "grow with the number of neighbours as e_i does",
+        )
+    )
+    rms_error_per_degree_steady: float = field(metadata=_m("m", "the same over the steady window t >= T/2"))
+    first_entry_time: float = field(metadata=_m("s", "first t with max_i ||e_i(t)|| <= eps", missing=_NEVER_ENTERED))
     convergence_time: float = field(
-        metadata=_m("s", "first t_c with max_i ||e_i(t)|| <= eps for every t in [t_c, T] (entry and staying)")
+        metadata=_m(
+            "s",
+            "first t_c with max_i ||e_i(t)|| <= eps for every t in [t_c, T] (entry and staying)",
+            missing=_NOT_CONVERGED,
+        )
+    )
+    max_error_after_first_entry: float = field(
+        metadata=_m(
+            "m",
+            "max over t >= first_entry_time and i of ||e_i(t)|| (excursions after the first entry, "
+            "e.g. at a payload change)",
+            missing=_NEVER_ENTERED,
+        )
     )
     max_error_after_convergence: float = field(
-        metadata=_m("m", "max over t >= first_entry_time and i of ||e_i(t)|| (payload-change excursions)")
+        metadata=_m(
+            "m",
+            "max over t >= convergence_time and i of ||e_i(t)|| (<= eps by the definition of convergence_time)",
+            missing=_NOT_CONVERGED,
+        )
     )
     max_error_steady: float = field(metadata=_m("m", "max over t >= T/2 and i of ||e_i(t)||"))
+    max_error_final: float = field(metadata=_m("m", "max over i of ||e_i(T)||"))
     hull_convergence_time: float = field(
-        metadata=_m("s", "first t_c with max_i dist(x_i(t), hull of leaders(t)) <= eps for every t in [t_c, T]")
+        metadata=_m(
+            "s",
+            "first t_c with max_i dist(x_i(t), hull of leaders(t)) <= eps for every t in [t_c, T]",
+            missing="a follower is farther than eps = {eps} m from the leaders' hull at the end "
+            "(`hull_distance_final` = {hull_distance_final} m)",
+        )
     )
     hull_distance_steady: float = field(metadata=_m("m", "max over t >= T/2 and i of dist(x_i(t), leaders' hull)"))
     hull_distance_final: float = field(metadata=_m("m", "max over i of dist(x_i(T), leaders' hull)"))
-    max_u_horizontal_applied: float = field(metadata=_m("N", "max over t, i of |u_x|, |u_y| applied by the actuator"))
-    max_u_vertical_applied: float = field(metadata=_m("N", "max over t, i of u_z applied"))
-    max_u_horizontal_commanded: float = field(metadata=_m("N", "max over t, i of |u_c,x|, |u_c,y| commanded"))
+    max_u_horizontal_commanded: float = field(
+        metadata=_m("N", "max over t, i of |u_c,x|, |u_c,y| commanded (what the controller asks before saturation)")
+    )
     max_u_vertical_commanded: float = field(metadata=_m("N", "max over t, i of |u_c,z| commanded"))
+    saturation_share: float = field(metadata=_m("1", "share of (step, follower) with at least one axis saturated"))
+    saturation_share_horizontal: float = field(
+        metadata=_m("1", "share of (step, follower) with the x or y axis saturated")
+    )
+    saturation_share_vertical: float = field(
+        metadata=_m("1", "share of (step, follower) with the vertical axis saturated")
+    )
     payload_error_m: float = field(metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i|"))
+    payload_error_m_steady: float = field(metadata=_m("kg", "mean |m_hat_i - m_i| over the steady window"))
+    payload_error_m_final: float = field(metadata=_m("kg", "mean over i of |m_hat_i - m_i| at the last control step"))
     payload_error_m_over_g3: float = field(
         metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i / g_i3| (what the vertical loop identifies)")
     )
-    payload_error_m_steady: float = field(metadata=_m("kg", "mean |m_hat_i - m_i| over the steady window"))
     payload_error_m_over_g3_steady: float = field(
         metadata=_m("kg", "mean |m_hat_i - m_i / g_i3| over the steady window")
+    )
+    payload_error_m_over_g3_final: float = field(
+        metadata=_m("kg", "mean over i of |m_hat_i - m_i / g_i3| at the last control step")
     )
     sliding_residual_steady: float = field(metadata=_m("m", "sqrt(mean over t >= T/2 and i of ||s_i(t)||^2)"))
     chattering_commanded: float = field(
         metadata=_m("N/s", "total variation of u_c per second: sum_k sum_axes |u_c(k+1) - u_c(k)| / T, mean over i")
     )
     chattering_applied: float = field(metadata=_m("N/s", "the same for the applied force"))
-    saturation_share: float = field(metadata=_m("1", "share of (step, follower) with at least one axis saturated"))
-    saturation_share_vertical: float = field(
-        metadata=_m("1", "share of (step, follower) with the vertical axis saturated")
+    sign_changes_per_s_steady: float = field(
+        metadata=_m(
+            "1/s",
+            "sign changes of the applied horizontal force per second over the steady window: the number of "
+            "steps k (t_k >= T/2) with u_j(k) u_j(k+1) < 0, divided by the window's length, mean over i and "
+            "j in {x, y} (a bang-bang force at every step: 1/dt)",
+        )
     )
 
     def to_dict(self) -> dict:
@@ -87,6 +148,19 @@ class Metrics:
     def to_json(self) -> str:
         """JSON text (NaN written as null)."""
         return json.dumps(self.to_dict(), indent=2)
+
+
+def missing_reasons(metrics: Metrics, threshold: float = CONVERGENCE_THRESHOLD) -> dict[str, str]:
+    """Why each missing (NaN) metric of ``metrics`` is missing: name -> sentence."""
+    values = {
+        k: ("n/a" if v is None else (f"{v:.3g}" if isinstance(v, float) else v)) for k, v in metrics.to_dict().items()
+    }
+    values["eps"] = f"{threshold:g}"
+    return {
+        f.name: f.metadata["missing"].format(**values)
+        for f in fields(Metrics)
+        if isinstance(getattr(metrics, f.name), float) and not math.isfinite(getattr(metrics, f.name))
+    }
 
 
 def metric_definitions() -> list[tuple[str, str, str]]:
@@ -104,6 +178,34 @@ def definitions_markdown() -> str:
     rows = ["| metric | unit | definition |", "|---|---|---|"]
     rows += [f"| `{n}` | {u} | {markdown_cell(d)} |" for n, u, d in metric_definitions()]
     return "\n".join(rows)
+
+
+def metrics_document() -> str:
+    """The text of ``docs/metrics.md``, generated from the field metadata of :class:`Metrics`
+    (``python -m fomuav_link.metrics > docs/metrics.md``; a test checks the file matches)."""
+    notation = __doc__.split("Notation: ", 1)[1].split("\n\n", 1)[0]
+    eps = CONVERGENCE_THRESHOLD
+    lines = [
+        "# Metrics",
+        "",
+        "<!-- generated by `python -m fomuav_link.metrics > docs/metrics.md` from fomuav_link/metrics.py;",
+        "     edit the definitions there, not here (tests/sim/test_results_and_cli.py checks this file) -->",
+        "",
+        "Every run (`fomuav sim`, `fomuav run`, each controller of `fomuav compare`) computes these",
+        "from its time series and writes them to `metrics.json` (missing values as `null`) and",
+        "`report.md` (missing values as `n/a`, each with its reason).",
+        "",
+        "Notation: " + " ".join(notation.split()),
+        "",
+        "| metric | unit | definition | n/a when |",
+        "|---|---|---|---|",
+    ]
+    for f in fields(Metrics):
+        why = re.sub(r"\{(\w+)\}", lambda g: f"{eps:g}" if g[1] == "eps" else "...", f.metadata["missing"]) or "-"
+        lines.append(
+            f"| `{f.name}` | {f.metadata['unit']} | {markdown_cell(f.metadata['definition'])} | {markdown_cell(why)} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 __doc__ += "\n" + definitions_markdown() + "\n"
@@ -137,20 +239,44 @@ def _mean(a: np.ndarray) -> float:
     return float(np.mean(a)) if a.size else math.nan
 
 
+def in_degrees(result: RunResult) -> np.ndarray:
+    """Weighted in-degree ``d_i = sum_j a_ij + sum_k b_ik`` of every follower, (nf,) in follower order."""
+    from .network.topology import Topology
+
+    return np.diag(Topology.from_scenario(result.scenario).L1).copy()
+
+
+def _sign_change_rate(u: np.ndarray, window: np.ndarray, dt: float) -> float:
+    """Sign changes per second of ``u`` (K, nf, naxes) between consecutive steps inside ``window``
+    (K,) bool, mean over followers and axes (a NaN sample makes the result NaN)."""
+    w = window[:-1] & window[1:]
+    n = int(np.count_nonzero(w))
+    if n == 0:
+        return math.nan
+    flips = (u[:-1] * u[1:] < 0)[w]
+    if not np.all(np.isfinite(u[:-1][w])) or not np.all(np.isfinite(u[1:][w])):
+        return math.nan
+    return float(np.mean(flips)) / dt
+
+
 def compute_metrics(result: RunResult, threshold: float = CONVERGENCE_THRESHOLD) -> Metrics:
     """All metrics of ``result`` (``threshold`` is eps, m)."""
     t = result.t
     T = float(t[-1])
     steps = result.steps
     en = result.e_norm  # (K+1, nf)
+    en_deg = en / in_degrees(result)[None, :]
     worst = np.max(en, axis=1)
     worst = np.where(np.isfinite(worst), worst, np.inf)
     steady = t >= 0.5 * T
     ok = worst <= threshold
     first = _first_entry(t, ok)
-    after = t >= first if math.isfinite(first) else np.zeros_like(ok)
+    conv = _hold_time(t, ok)
     hull_worst = np.max(result.hull_distance, axis=1)
     hull_worst = np.where(np.isfinite(hull_worst), hull_worst, np.inf)
+
+    def max_from(t0: float) -> float:
+        return _nanmax(worst[t >= t0]) if math.isfinite(t0) else math.nan
 
     tc = t[:steps]
     steady_c = tc >= 0.5 * T
@@ -171,26 +297,36 @@ def compute_metrics(result: RunResult, threshold: float = CONVERGENCE_THRESHOLD)
         duration=T,
         rms_error=_rms(en),
         rms_error_steady=_rms(en[steady]),
+        rms_error_per_degree=_rms(en_deg),
+        rms_error_per_degree_steady=_rms(en_deg[steady]),
         first_entry_time=first,
-        convergence_time=_hold_time(t, ok),
-        max_error_after_convergence=_nanmax(worst[after]) if np.any(after) else math.nan,
+        convergence_time=conv,
+        max_error_after_first_entry=max_from(first),
+        max_error_after_convergence=max_from(conv),
         max_error_steady=_nanmax(worst[steady]),
+        max_error_final=float(np.max(en[-1])) if np.all(np.isfinite(en[-1])) else math.nan,
         hull_convergence_time=_hold_time(t, hull_worst <= threshold),
         hull_distance_steady=_nanmax(hull_worst[steady]),
         hull_distance_final=float(hull_worst[-1]),
-        max_u_horizontal_applied=_nanmax(np.abs(ua[..., :2])),
-        max_u_vertical_applied=_nanmax(ua[..., 2]),
         max_u_horizontal_commanded=_nanmax(np.abs(uc[..., :2])),
         max_u_vertical_commanded=_nanmax(np.abs(uc[..., 2])),
+        saturation_share=_mean(np.any(sat, axis=-1)) if steps else math.nan,
+        saturation_share_horizontal=_mean(np.any(sat[..., :2], axis=-1)) if steps else math.nan,
+        saturation_share_vertical=_mean(sat[..., 2]) if steps else math.nan,
         payload_error_m=_mean(err_m),
-        payload_error_m_over_g3=_mean(err_mg),
         payload_error_m_steady=_mean(err_m[steady_c]),
+        payload_error_m_final=_mean(err_m[-1]) if steps else math.nan,
+        payload_error_m_over_g3=_mean(err_mg),
         payload_error_m_over_g3_steady=_mean(err_mg[steady_c]),
+        payload_error_m_over_g3_final=_mean(err_mg[-1]) if steps else math.nan,
         sliding_residual_steady=float(np.sqrt(np.mean(np.sum(result.s[steady_c] ** 2, axis=-1))))
         if np.any(steady_c)
         else math.nan,
         chattering_commanded=tv(uc),
         chattering_applied=tv(ua),
-        saturation_share=_mean(np.any(sat, axis=-1)) if steps else math.nan,
-        saturation_share_vertical=_mean(sat[..., 2]) if steps else math.nan,
+        sign_changes_per_s_steady=_sign_change_rate(ua[..., :2], steady_c, result.dt) if steps else math.nan,
     )
+
+
+if __name__ == "__main__":
+    print(metrics_document(), end="")

@@ -1,13 +1,8 @@
 """Run directories and Markdown reports.
 
-A run directory (SPEC section 5) holds::
-
-    scenario.toml      the scenario as resolved (file, then flags)
-    metrics.json       compute_metrics(result)
-    timeseries.npz     every series, float64 (RunResult.save)
-    timeseries.csv     long format, one row per step and vehicle
-    *.png              plots.PLOT_FILES
-    report.md          the metric table with the definitions, and the plots
+A run directory (SPEC section 5) holds the files of :data:`RUN_FILES` (``fomuav sim`` writes the
+first group, ``fomuav run`` all of them); ``docs/run-directory.md`` is generated from that list
+and every ``report.md`` links the files its run wrote.
 
 ``write_compare_report`` tabulates several controllers on one scenario in
 the layout of the article's Tables 1 and 2, the article's numbers beside
@@ -17,15 +12,86 @@ ours (they are anchors, never targets).
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 
-from .metrics import Metrics, compute_metrics, definitions_markdown, markdown_cell, metric_definitions
+from .metrics import (
+    Metrics,
+    compute_metrics,
+    definitions_markdown,
+    markdown_cell,
+    metric_definitions,
+    missing_reasons,
+)
 from .plots import write_plots
 from .results import RunResult
 from .scenario import dump_scenario_toml
 
-__all__ = ["write_run_directory", "run_report_markdown", "write_compare_report", "compare_markdown", "ARTICLE_TABLES"]
+__all__ = [
+    "write_run_directory",
+    "run_report_markdown",
+    "write_compare_report",
+    "compare_markdown",
+    "ARTICLE_TABLES",
+    "RUN_FILES",
+    "run_directory_markdown",
+    "undocumented_files",
+    "summary_lines",
+]
+
+# Every file a run directory can hold: (path pattern, ``<i>``/``<k>``/``<name>`` for ids and names,
+# who writes it, what it is). One list: report.md's links and docs/run-directory.md come from it.
+RUN_FILES: tuple[tuple[str, str, str], ...] = (
+    ("scenario.toml", "sim, run", "the scenario as resolved (file, then flags); `fomuav sim scenario.toml` reruns it"),
+    ("metrics.json", "sim, run", "every metric of docs/metrics.md (missing values as null)"),
+    ("report.md", "sim, run", "this summary: how the run ended, the metrics with their reasons when n/a, the files"),
+    ("timeseries.npz", "sim, run", "every series of the run, float64 (`fomuav_link.results.RunResult.load`)"),
+    ("timeseries.csv", "sim, run", "the same in long format, one row per step and follower (not with --no-csv)"),
+    ("trajectories.png", "sim, run", "x-y paths, the leaders' hull at a few instants, positions at those instants"),
+    ("errors.png", "sim, run", "containment error norms (log scale), eps and the convergence time"),
+    ("containment.png", "sim, run", "distance to the leaders' hull (log scale), eps, followers within eps"),
+    ("mass.png", "sim, run", "true mass, m/g_i3 and the estimates m_hat"),
+    ("inputs.png", "sim, run", "applied and commanded forces per axis with the bounds (commanded never clipped)"),
+    ("sliding.png", "sim, run", "sliding variables per axis"),
+    ("topology.png", "sim, run", "the communication graph"),
+    ("processes.json", "run", "every process: pid, exit status, lost or not, how detected, its last log lines if lost"),
+    (
+        "statistics.json",
+        "run",
+        "per follower and vehicle, and in total: waits, compute time, deadline misses, late neighbour samples, failsafe steps, step jitter, real-time factor",
+    ),
+    ("vehicles/vehicle_<i>.tlog", "run", "every MAVLink message in and out of vehicle i (mavlogdump.py, MAVExplorer)"),
+    ("vehicles/vehicle_<i>.npz", "run", "vehicle i's float64 states, commands received, applied force, failsafe flags"),
+    (
+        "vehicles/vehicle_<i>_summary.json",
+        "run",
+        "vehicle i's counters: steps, frames in/out, setpoints accepted, failsafe, refused messages by reason, tlog records",
+    ),
+    ("signals/controller_<i>.npz", "run", "controller i's signals at every step (s, e, ev, m_hat, NN, u_c)"),
+    ("signals/leader_<k>.npz", "run", "leader k's published states (k, x, v_alpha)"),
+    ("logs/<name>.log", "run", "each process's stdout and stderr (vehicles, vehicle_<i>, controller_<i>, leader_<k>)"),
+)
+
+
+def _glob(pattern: str) -> str:
+    """A RUN_FILES pattern as a glob (``vehicles/vehicle_<i>.tlog`` -> ``vehicles/vehicle_*.tlog``)."""
+    return re.sub(r"<\w+>", "*", pattern)
+
+
+def undocumented_files(directory: str | Path) -> list[str]:
+    """Files of the run directory that no RUN_FILES pattern describes (paths relative to it)."""
+    d = Path(directory)
+    documented = {p for pattern, _w, _d in RUN_FILES for p in d.glob(_glob(pattern))}
+    return sorted(p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file() and p not in documented)
+
+
+def run_directory_markdown() -> str:
+    """The run directory as a Markdown table (docs/run-directory.md's table), from RUN_FILES."""
+    rows = ["| file | written by | what it is |", "|---|---|---|"]
+    rows += [f"| `{p}` | `fomuav {w.replace(', ', '`, `fomuav ')}` | {markdown_cell(d)} |" for p, w, d in RUN_FILES]
+    return "\n".join(rows)
+
 
 # SPEC section 4: the article's numbers (Table 1 baseline is its ref. [7], not our baseline).
 ARTICLE_TABLES = {
@@ -48,11 +114,51 @@ def _fmt(v, digits: int = 3) -> str:
     return str(v)
 
 
-def run_report_markdown(result: RunResult, metrics: Metrics, plots: list[str] | None = None) -> str:
-    """report.md of one run: what ran, how it ended, the metric table with definitions, the plots."""
+def summary_lines(metrics: Metrics) -> list[str]:
+    """The few numbers a CLI prints after a run (``fomuav sim`` and ``fomuav run`` alike), each
+    missing value with its reason."""
+    v, why = metrics.to_dict(), missing_reasons(metrics)
+
+    def num(name: str, unit: str) -> str:
+        if name not in why:
+            return f"{_fmt(v[name], 4)} {unit}"
+        return f"{'never' if unit == 's' else 'n/a'} ({why[name]})"
+
+    return [
+        f"rms error {num('rms_error', 'm')} (t >= T/2: {num('rms_error_steady', 'm')}), "
+        f"convergence {num('convergence_time', 's')}",
+        f"distance to the leaders' hull: steady max {num('hull_distance_steady', 'm')}, "
+        f"hull convergence {num('hull_convergence_time', 's')}",
+        f"max commanded |u_xy| {num('max_u_horizontal_commanded', 'N')}, horizontal saturation on "
+        f"{100 * (v['saturation_share_horizontal'] or 0):.1f} % of steps, "
+        f"{_fmt(v['sign_changes_per_s_steady'], 3)} sign changes/s of u_xy in steady state",
+    ]
+
+
+def _files_section(d: Path) -> list[str]:
+    lines = []
+    for pattern, _who, what in RUN_FILES:
+        found = sorted(
+            d.glob(_glob(pattern)), key=lambda p: [int(x) if x.isdigit() else x for x in re.split(r"(\d+)", p.name)]
+        )
+        if pattern == "report.md":
+            found = found or [d / "report.md"]
+        if not found:
+            continue
+        links = ", ".join(f"[{p.relative_to(d).as_posix()}]({p.relative_to(d).as_posix()})" for p in found)
+        lines.append(f"- {links}: {what}")
+    return lines
+
+
+def run_report_markdown(
+    result: RunResult, metrics: Metrics, plots: list[str] | None = None, directory: str | Path | None = None
+) -> str:
+    """report.md of one run: what ran, how it ended, where its numbers come from, the metric table
+    with definitions (each n/a with its reason), the files of ``directory`` and the plots."""
     sc = result.scenario
     c = sc.controller
     info = result.info
+    distributed = "statistics" in info or "processes" in info
     lines = [
         f"# Run report: {sc.name}, controller `{c.kind}`",
         "",
@@ -69,15 +175,39 @@ def run_report_markdown(result: RunResult, metrics: Metrics, plots: list[str] | 
     for key in ("plant", "wire", "wall_time_s", "real_time_factor"):
         if key in info:
             lines.append(f"- {key.replace('_', ' ')}: {_fmt(info[key]) if isinstance(info[key], float) else info[key]}")
-    lines += ["", "## Metrics", "", "| metric | value | unit | definition |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "## Where these numbers come from",
+        "",
+        "Every number below is computed from this run's own time series (`timeseries.npz`) by "
+        "`fomuav_link/metrics.py`, with the definitions in the table (and in `docs/metrics.md`).",
+        (
+            "This run is distributed (`fomuav run`): positions and applied forces come from the vehicles' "
+            "float64 logs (`vehicles/*.npz`), the controllers' signals from `signals/*.npz`."
+            if distributed
+            else "This run is in-process (`fomuav sim`)."
+        ),
+        "The results table of the README comes from `fomuav compare` (the in-process simulator, each "
+        "controller on the scenario as shipped, 60 s, sign switching): its numbers differ from this run's "
+        "whenever the scenario, duration, switching, delay, plant or clock differ.",
+        "",
+        "## Metrics",
+        "",
+        "| metric | value | unit | definition |",
+        "|---|---|---|---|",
+    ]
     values = metrics.to_dict()
+    why = missing_reasons(metrics)
     for name, unit, definition in metric_definitions():
-        lines.append(f"| `{name}` | {_fmt(values[name])} | {unit} | {markdown_cell(definition)} |")
+        value = f"n/a ({markdown_cell(why[name])})" if name in why else _fmt(values[name])
+        lines.append(f"| `{name}` | {value} | {unit} | {markdown_cell(definition)} |")
     lines += [
         "",
         "Threshold eps = 0.1 m; steady window t >= T/2. Variants: `ftag` = corrected law (SPEC section 3), "
         "`published` = the article's equations as printed, `baseline` = ftag without mass adaptation and NN.",
     ]
+    if directory is not None:
+        lines += ["", "## Files of this run", "", *_files_section(Path(directory))]
     if plots:
         lines += ["", "## Plots", ""]
         lines += [f"![{Path(p).stem}]({Path(p).name})" for p in plots]
@@ -113,7 +243,7 @@ def write_run_directory(
     written += pngs
     say("writing report.md")
     p = d / "report.md"
-    p.write_text(run_report_markdown(result, metrics, [str(x) for x in pngs]))
+    p.write_text(run_report_markdown(result, metrics, [str(x) for x in pngs], d))
     written.append(p)
     return metrics, written
 
@@ -136,25 +266,27 @@ def compare_markdown(scenario_name: str, metrics: dict[str, Metrics], notes: lis
         "",
         "## Table 1 (layout of the article's Table 1)",
         "",
-        "| method | RMS containment error (m) | conv. time (s) | max horizontal input (N) | payload error vs m (kg) | payload error vs m/g_i3 (kg) | status |",
-        "|---|---|---|---|---|---|---|",
+        "| method | RMS containment error (m) | conv. time (s) | max horizontal input (N) | horizontal saturation (share of steps) | payload error vs m (kg) | payload error vs m/g_i3 (kg) | status |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for label, key in (("article: ref. [7]", "baseline"), ("article: proposed", "proposed")):
         r = a1[key]
         lines.append(
-            f"| {label} | {r['rms_error']} | {r['convergence_time']} | {r['u_max']} | {r['payload_error']} | - | - |"
+            f"| {label} | {r['rms_error']} | {r['convergence_time']} | {r['u_max']} | - | {r['payload_error']} | - | - |"
         )
     for kind, v in m.items():
         lines.append(
             f"| ours: `{kind}` | {_fmt(v['rms_error'])} | {_fmt(v['convergence_time'])} | "
-            f"{_fmt(v['max_u_horizontal_applied'])} | {_fmt(v['payload_error_m'])} | "
+            f"{_fmt(v['max_u_horizontal_commanded'])} | {_fmt(v['saturation_share_horizontal'])} | "
+            f"{_fmt(v['payload_error_m'])} | "
             f"{_fmt(v['payload_error_m_over_g3'])} | {v['status']} |"
         )
     lines += [
         "",
-        "Columns: `rms_error`, `convergence_time`, `max_u_horizontal_applied` (the article's |u|_max,",
-        "bound +-5 N; our vertical bound is separate, SPEC 3.4), `payload_error_m` and",
-        "`payload_error_m_over_g3` (at hover the estimate can only reach m/g_i3, SPEC 3.5).",
+        "Columns: `rms_error`, `convergence_time`, `max_u_horizontal_commanded` (ours is what the controller",
+        "commands: the applied force always reaches the +-5 N bound in the transient, so its maximum tells",
+        "nothing; the article's |u|_max is below its bound), `saturation_share_horizontal`,",
+        "`payload_error_m` and `payload_error_m_over_g3` (at hover the estimate can only reach m/g_i3, SPEC 3.5).",
         "",
         "## Table 2 (layout of the article's Table 2)",
         "",
@@ -164,17 +296,19 @@ def compare_markdown(scenario_name: str, metrics: dict[str, Metrics], notes: lis
         "|---|---|---|" + "---|" * len(m),
     ]
     rows = [
-        ("Maximum containment error (m)", "max_error", "max_error_after_convergence"),
+        ("Maximum containment error after the first entry (m)", "max_error", "max_error_after_first_entry"),
         ("Steady-state containment error (m)", "steady_error", "max_error_steady"),
         ("Convergence time (s)", "convergence_time", "convergence_time"),
         ("Sliding surface residual (m)", None, "sliding_residual_steady"),
         ("Control input chattering (N/s)", None, "chattering_commanded"),
+        ("Sign changes of u_xy applied, steady (1/s)", None, "sign_changes_per_s_steady"),
         ("Payload error vs m, steady (kg)", None, "payload_error_m_steady"),
         ("Distance to hull, steady max (m)", None, "hull_distance_steady"),
     ]
     art_text = {
         "Sliding surface residual (m)": ("persistent oscillations", "converges to zero"),
         "Control input chattering (N/s)": ("severe", "mild"),
+        "Sign changes of u_xy applied, steady (1/s)": ("-", "-"),
         "Payload error vs m, steady (kg)": ("-", "-"),
         "Distance to hull, steady max (m)": ("-", "-"),
     }
@@ -186,8 +320,9 @@ def compare_markdown(scenario_name: str, metrics: dict[str, Metrics], notes: lis
         lines.append(f"| {label} | {ab} | {ap} | " + " | ".join(_fmt(v[ours]) for v in m.values()) + " |")
     lines += [
         "",
-        "Rows: `max_error_after_convergence`, `max_error_steady`, `convergence_time`,",
-        "`sliding_residual_steady`, `chattering_commanded`, `payload_error_m_steady`, `hull_distance_steady`.",
+        "Rows: `max_error_after_first_entry`, `max_error_steady`, `convergence_time`,",
+        "`sliding_residual_steady`, `chattering_commanded`, `sign_changes_per_s_steady`, `payload_error_m_steady`,",
+        "`hull_distance_steady`.",
     ]
     if notes:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]

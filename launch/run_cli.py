@@ -255,7 +255,7 @@ def run_distributed(
     out = Path(out)
     for sub in ("vehicles", "signals", "logs"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    scenario_file = out / "scenario.resolved.toml"
+    scenario_file = out / "scenario.toml"  # what every process reads; the run directory's one scenario file
     scenario_file.write_text(dump_scenario_toml(sc))
     opt = replace(opt, plant=resolve_plant(opt.plant))
     specs = build_plan(sc, scenario_file, out, opt)
@@ -369,11 +369,10 @@ def main(args) -> int:
             print(f"  last lines of {o.log} ({o.name}, {o.status}):")
             print("\n".join(f"    | {line}" for line in o.log_tail))
     if run.metrics is not None:
-        m = run.metrics
-        print(
-            f"  rms error {m.rms_error:.4g} m, convergence {m.convergence_time:.4g} s, "
-            f"steady hull distance {m.hull_distance_steady:.4g} m, max |u_xy| {m.max_u_horizontal_applied:.4g} N"
-        )
+        from fomuav_link.report import summary_lines
+
+        for line in summary_lines(run.metrics):
+            print(f"  {line}")
     tot = run.info.get("statistics", {}).get("totals", {})
     if sc.clock.mode == "realtime" and tot:
         jit = tot.get("step_jitter_s", {})

@@ -13,6 +13,7 @@ import sys
 import pytest
 from fomuav_link.launch.swarm import swarm_scenario, with_fields
 
+from fomuav_link.report import undocumented_files
 from fomuav_link.scenario import dump_scenario_toml
 
 
@@ -63,6 +64,12 @@ def test_a_run_piped_to_a_file_shows_the_phases_and_periodic_progress(tmp_path, 
     assert len(pcts) >= 2 and pcts[-1] == 100 and pcts == sorted(pcts), text
     assert re.search(r"\d+ % t [\d.]+/3\.0 s +[\d.]+x real time +ETA", text), text
     assert "completed after" in text  # the summary on stdout, after the progress
+    out = tmp_path / "run"
+    assert undocumented_files(out) == [] and not (out / "scenario.resolved.toml").exists()
+    report = (out / "report.md").read_text()
+    for link in ("vehicles/vehicle_0.tlog", "statistics.json", "processes.json", "logs/vehicles.log"):
+        assert f"[{link}]({link})" in report, link
+    assert "This run is distributed (`fomuav run`)" in report and "| n/a |" not in report
     # --quiet: the summary only
     rc, quiet = _run(path, tmp_path / "quiet", "--quiet", "--no-plots", "--no-csv")
     assert rc == 0 and "starting" not in quiet and " % t " not in quiet and "completed after" in quiet, quiet

@@ -10,10 +10,16 @@ import numpy as np
 import pytest
 
 from fomuav_link.errors import ConfigError
-from fomuav_link.metrics import compute_metrics, definitions_markdown, metric_definitions
+from fomuav_link.metrics import (
+    compute_metrics,
+    definitions_markdown,
+    metric_definitions,
+    metrics_document,
+    missing_reasons,
+)
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.plots import PLOT_FILES
-from fomuav_link.report import write_run_directory
+from fomuav_link.report import run_directory_markdown, undocumented_files, write_run_directory
 from fomuav_link.results import RunResult, RunStatus
 from fomuav_link.scenario import load_scenario
 from fomuav_link.sim import simulate
@@ -66,6 +72,8 @@ def test_metrics_of_a_hand_made_result():
     assert m.rms_error == pytest.approx(math.sqrt(np.mean(norm**2)), rel=1e-12)
     assert m.first_entry_time == pytest.approx(0.5) and m.convergence_time == pytest.approx(0.5)
     assert m.max_error_after_convergence == pytest.approx(0.08)
+    assert m.max_error_after_first_entry == pytest.approx(0.08)
+    assert m.max_error_final == pytest.approx(0.05)
     assert m.max_error_steady == pytest.approx(0.08)
     assert m.hull_convergence_time == pytest.approx(0.91)
     assert m.hull_distance_final == pytest.approx(0.05)
@@ -73,7 +81,7 @@ def test_metrics_of_a_hand_made_result():
     assert m.payload_error_m_over_g3 == pytest.approx(abs(2.0 - 1.75 / 0.85))
     assert m.chattering_commanded == pytest.approx(2.0 * 99 / 1.0)
     assert m.chattering_applied == pytest.approx(99 / 1.0)
-    assert m.max_u_horizontal_commanded == 1.0 and m.max_u_horizontal_applied == 0.5
+    assert m.max_u_horizontal_commanded == 1.0 and m.max_u_vertical_commanded == 0.0
     assert m.saturation_share == pytest.approx(0.1) and m.saturation_share_vertical == 0.0
     assert m.sliding_residual_steady == pytest.approx(math.sqrt(3 * 0.01))
     d = json.loads(m.to_json())
@@ -83,11 +91,62 @@ def test_metrics_of_a_hand_made_result():
     assert all(row.replace("\\|", "").count("|") == 4 for row in definitions_markdown().splitlines())
 
 
-def test_metrics_of_a_run_that_never_converges_are_null_not_numbers():
+def test_metrics_of_a_run_that_never_converges_are_null_not_numbers_and_say_why():
     r = _synthetic()
     r.e[-1, 0, 0] = 0.5  # the last sample fails the threshold
     m = compute_metrics(r)
     assert math.isnan(m.convergence_time) and json.loads(m.to_json())["convergence_time"] is None
+    assert math.isnan(m.max_error_after_convergence)  # measured from convergence_time: none
+    assert m.max_error_after_first_entry == pytest.approx(0.5)  # the first entry was at 0.5 s
+    why = missing_reasons(m)
+    assert set(why) == {"convergence_time", "max_error_after_convergence"}
+    assert "`max_error_final` = 0.5 m" in why["convergence_time"] and "eps = 0.1 m" in why["convergence_time"]
+
+
+def test_after_convergence_is_measured_from_the_convergence_time_not_the_first_entry():
+    r = _synthetic()
+    r.e[60, :, 0] = 0.3  # back above eps after the first entry (0.5 s): convergence only at 0.61 s
+    m = compute_metrics(r)
+    assert m.first_entry_time == pytest.approx(0.5) and m.convergence_time == pytest.approx(0.61)
+    assert m.max_error_after_first_entry == pytest.approx(0.3)
+    assert m.max_error_after_convergence == pytest.approx(0.08)  # e[70], after 0.61 s
+
+
+def test_the_rms_per_in_degree_divides_each_followers_error_by_its_weighted_in_degree():
+    r = _synthetic()
+    sc = r.scenario
+    deg = np.array([sum(ln.weight for ln in sc.network.links if ln.receiver == i) for i in sc.follower_ids])
+    assert np.all(deg > 0) and np.ptp(deg) > 0  # example1: followers hear different numbers of neighbours
+    en = r.e_norm
+    assert compute_metrics(r).rms_error_per_degree == pytest.approx(math.sqrt(np.mean((en / deg) ** 2)), rel=1e-12)
+    steady = r.t >= 0.5
+    assert compute_metrics(r).rms_error_per_degree_steady == pytest.approx(
+        math.sqrt(np.mean((en[steady] / deg) ** 2)), rel=1e-12
+    )
+
+
+def test_final_payload_error_saturation_shares_and_sign_change_rate_on_a_hand_made_result():
+    r = _synthetic()  # K = 100 steps of 10 ms, steady window k >= 50
+    r.m_hat[-1] = 1.8  # m_true 1.75: 0.05 at the last control step only
+    r.saturated[20:25, :, 2] = True  # vertical on 5 % of steps, horizontal (x) on the first 10 %
+    k = np.arange(100)
+    r.u_applied[:, :, 1] = np.where((k // 2) % 2 == 0, 1.0, -1.0)[:, None]  # y flips every 2nd step
+    m = compute_metrics(r)
+    assert m.payload_error_m_final == pytest.approx(0.05) and m.payload_error_m == pytest.approx(0.25 - 0.2 / 100)
+    assert m.payload_error_m_over_g3_final == pytest.approx(abs(1.8 - 1.75 / 0.85))
+    assert m.saturation_share == pytest.approx(0.15)
+    assert m.saturation_share_horizontal == pytest.approx(0.10) and m.saturation_share_vertical == pytest.approx(0.05)
+    # steady pairs (k, k+1) for k = 50..98: x flips at all 49, y at the 24 odd k
+    assert m.sign_changes_per_s_steady == pytest.approx((49 + 24) / (2 * 49) / 0.01)
+    r.u_applied[60, 0, 0] = np.nan  # an absent sample is not a measured 0
+    assert math.isnan(compute_metrics(r).sign_changes_per_s_steady)
+
+
+def test_docs_metrics_md_is_generated_from_metrics_py():
+    path = Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
+    assert path.read_text() == metrics_document(), "regenerate: python -m fomuav_link.metrics > docs/metrics.md"
+    for name, _unit, _d in metric_definitions():
+        assert f"| `{name}` |" in path.read_text()
 
 
 def test_result_shapes_are_checked_and_files_round_trip(tmp_path):
@@ -158,6 +217,11 @@ def test_fomuav_sim_end_to_end_writes_the_run_directory(tmp_path):
     report = (out / "report.md").read_text()
     assert "rms_error" in report and "![errors](errors.png)" in report
     assert RunResult.load(out).steps == 100
+    assert undocumented_files(out) == []  # the run directory is what docs/runs.md says
+    assert "[timeseries.npz](timeseries.npz)" in report and "fomuav compare" in report
+    # every n/a says why (1 s of Example 1: no convergence yet)
+    assert "| n/a |" not in report and "| `convergence_time` | n/a (no convergence: " in report
+    assert "convergence never (no convergence: " in proc.stdout
 
 
 def test_fomuav_sim_rejects_a_bad_scenario_with_exit_2(tmp_path):
@@ -236,3 +300,10 @@ def test_the_plots_single_out_the_follower_farthest_from_the_hull_in_steady_stat
     r.hull_distance[:, 2] += 0.01  # follower 2 farthest in the steady window
     r.hull_distance[:10, 1] = 5.0  # follower 1 far only in the transient
     assert highlighted_follower(r) == 2
+
+
+def test_docs_runs_md_lists_the_run_directory_from_run_files():
+    text = (Path(__file__).resolve().parents[2] / "docs" / "runs.md").read_text()
+    begin = "<!-- run-files:begin (generated from fomuav_link.report.RUN_FILES) -->\n"
+    table = text.split(begin, 1)[1].split("<!-- run-files:end -->", 1)[0]
+    assert table == run_directory_markdown() + "\n"
