@@ -80,13 +80,14 @@ BUILTIN_SCENARIOS = ("example1", "example2")
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """Constants of the article's model: fractional order ``alpha`` in (0, 1), ``g`` in m/s^2."""
+    """Constants of the article's model: fractional order ``alpha`` in (0, 1] (1: the integer-order
+    double integrator, ``I^0`` the identity and ``D^1`` the derivative), ``g`` in m/s^2."""
 
     alpha: float = 0.9
     g: float = 9.81
 
     def _check(self, path: str) -> None:
-        _require(0.0 < self.alpha < 1.0, f"{path}.alpha", f"must lie in (0, 1), got {self.alpha}")
+        _require(0.0 < self.alpha <= 1.0, f"{path}.alpha", f"must lie in (0, 1], got {self.alpha}")
         _require(self.g > 0.0, f"{path}.g", f"must be > 0, got {self.g}")
 
 

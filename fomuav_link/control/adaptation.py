@@ -31,7 +31,7 @@ class FractionalAdaptiveLaw:
     """``D^a y = r`` for an array ``y`` of any shape, elementwise.
 
     Args:
-        alpha: fractional order a in (0, 1).
+        alpha: fractional order a in (0, 1] (a = 1: the integer-order integral).
         dt: control step, s.
         y0: initial value, array (its shape is the law's shape).
         lower, upper: projection box (scalars), or None for none.

@@ -39,7 +39,7 @@ class SlidingSurface:
     """The sliding variable of ``n`` followers, with its own fractional memory of ``e``.
 
     Args:
-        alpha: fractional order a in (0, 1).
+        alpha: fractional order a in (0, 1] (a = 1: ``I^0 e = e``).
         dt: control step, s.
         n: number of followers.
         lambda1, lambda2, rho: surface gains (l1, l2 > 0, 0 < rho < 1).

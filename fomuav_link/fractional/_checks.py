@@ -14,13 +14,13 @@ import numpy as np
 from ..errors import ConfigError
 
 
-def check_order(order: object, name: str, upper_inclusive: bool) -> float:
-    """``order`` as a float in (0, 1) or (0, 1]."""
+def check_order(order: object, name: str, upper_inclusive: bool, lower_inclusive: bool = False) -> float:
+    """``order`` as a float in (0, 1), (0, 1], [0, 1) or [0, 1]."""
     ok = isinstance(order, (int, float, np.floating)) and not isinstance(order, bool) and math.isfinite(order)
     if ok:
-        ok = 0.0 < order < 1.0 or (upper_inclusive and order == 1.0)
+        ok = 0.0 < order < 1.0 or (upper_inclusive and order == 1.0) or (lower_inclusive and order == 0.0)
     if not ok:
-        rng = "(0, 1]" if upper_inclusive else "(0, 1)"
+        rng = ("[0, " if lower_inclusive else "(0, ") + ("1]" if upper_inclusive else "1)")
         raise ConfigError(f"{name} must be a number in {rng}, got {order!r}")
     return float(order)
 

@@ -1,9 +1,11 @@
 """Online fractional operators: one new sample per step, samples of any shape.
 
 ``RLIntegral`` is the Riemann-Liouville integral ``I^b g(t) = 1/Gamma(b)
-int_0^t (t - tau)**(b-1) g(tau) dtau`` (0 < b <= 1); the article's
-``D^(a-1)`` is ``I^(1-a)``. ``CaputoDerivative`` is ``D^a y = I^(1-a)[y']``
-(0 < a < 1). Time is ``t_n = n * dt``.
+int_0^t (t - tau)**(b-1) g(tau) dtau`` (0 < b <= 1; ``b = 0`` is the identity
+``I^0 g = g``, the limit b -> 0, so that the article's ``D^(a-1) = I^(1-a)``
+covers the integer order a = 1). ``CaputoDerivative`` is ``D^a y = I^(1-a)[y']``
+(0 < a <= 1; ``a = 1`` is the backward difference, the L1 scheme's limit).
+Time is ``t_n = n * dt``.
 
 RLIntegral: the exact update (C contract)
 =========================================
@@ -56,7 +58,9 @@ holds such a scalar transcription.
 ``memory="full"`` evaluates the first line exactly (numpy pairwise sum over
 the history); ``ShortMemory`` keeps only lags < its window (biased).
 Order ``b == 1`` is the plain trapezoid running sum
-``I(t_{n+1}) = I(t_n) + ((0.5*dt)*a + (0.5*dt)*b)`` whatever the memory.
+``I(t_{n+1}) = I(t_n) + ((0.5*dt)*a + (0.5*dt)*b)`` whatever the memory;
+order ``b == 0`` returns the integrand's end value ``b`` (``push(g)``: ``g``
+itself, also for the first sample), no memory.
 
 ``push(g)``: the first call stores ``g`` as ``g_0`` and returns zeros (I at
 t_0 = 0); each later call is ``step(previous sample, g)``.
@@ -66,7 +70,8 @@ CaputoDerivative (L1 scheme, order 2-a)
 
 ``D^a y(t_n) ~ sum_{m=0}^{n-1} dt**(-a) R_m (y_{n-m} - y_{n-m-1})`` with
 ``R_m = rectangle weights of b = 1 - a`` (= L1 weights): the RL integral of
-order ``1-a`` of the piecewise-constant derivative. The SOE far field uses
+order ``1-a`` of the piecewise-constant derivative. Order ``a == 1`` is its
+limit (``R_0 = 1``, ``R_m = 0`` for m >= 1): ``(y_n - y_{n-1}) / dt``, no memory. The SOE far field uses
 ``build_soe(1-a, dt, horizon, tol)`` with entry coefficients
 ``F_l = (w_l * phi_const(z_l)) * exp(-z_l * n_near)`` on the record
 ``dy = y_n - y_{n-1}``, same update as above with one channel.
@@ -188,7 +193,7 @@ class RLIntegral(_Online):
     """Online RL integral ``I^order g`` by product-integration trapezoid.
 
     Args:
-        order: b in (0, 1]; 1 is the plain trapezoid integral.
+        order: b in [0, 1]; 1 is the plain trapezoid integral, 0 the identity.
         dt: step (s), finite > 0.
         shape: sample shape, e.g. ``()``, ``(3,)``, ``(n, 3)``.
         memory: ``"soe"`` (default), ``"full"`` or ``ShortMemory(window_s)``.
@@ -202,13 +207,13 @@ class RLIntegral(_Online):
     def __init__(
         self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0
     ):
-        self.order = check_order(order, "order", upper_inclusive=True)
+        self.order = check_order(order, "order", upper_inclusive=True, lower_inclusive=True)
         self.dt = check_dt(dt)
         self.shape = check_shape(shape)
         self.memory = resolve_memory(memory)
         self._hist = None
         self._half = 0.5 * self.dt
-        if self.order != 1.0:
+        if 0.0 < self.order < 1.0:
             self._hist, w0 = make_rl_history("trapezoid", self.order, self.dt, self.shape, self.memory, tol, horizon)
             self._w0a, self._w0b = float(w0[0]), float(w0[1])
         self.reset()
@@ -226,7 +231,9 @@ class RLIntegral(_Online):
         # a_name: how to name ``a`` if it is not finite (None: already checked); ``b`` is "g_end"
         # for step() and "g" for push(). A NaN/Inf input makes ``out`` non-finite (the lag-0
         # weights are > 0), so one check of ``out`` replaces two of the inputs.
-        if self._hist is None:
+        if self.order == 0.0:
+            out = b.copy()
+        elif self._hist is None:
             out = np.asarray(self._sum + (self._half * a + self._half * b))
         else:
             out = np.asarray((self._w0a * a + self._w0b * b) + self._hist.lagged())
@@ -251,7 +258,7 @@ class RLIntegral(_Online):
         x = as_sample(g, self.shape, "g")
         if self._last is None:
             self._last = check_sample(x, self.shape, "g")
-            return np.zeros(self.shape)
+            return x.copy() if self.order == 0.0 else np.zeros(self.shape)
         return self._step(self._last, x, None)
 
 
@@ -259,7 +266,7 @@ class CaputoDerivative(_Online):
     """Online Caputo derivative ``D^order y`` by the L1 scheme (order 2-a).
 
     Args:
-        order: a in (0, 1).
+        order: a in (0, 1]; 1 is the backward difference.
         dt: step (s), finite > 0.
         shape: sample shape.
         memory: ``"soe"`` (default), ``"full"`` or ``ShortMemory(window_s)``.
@@ -272,11 +279,15 @@ class CaputoDerivative(_Online):
     def __init__(
         self, order: float, dt: float, shape: tuple, memory: object = "soe", tol: float = 1e-10, horizon: float = 3600.0
     ):
-        self.order = check_order(order, "order", upper_inclusive=False)
+        self.order = check_order(order, "order", upper_inclusive=True)
         self.dt = check_dt(dt)
         self.shape = check_shape(shape)
         self.memory = resolve_memory(memory)
-        self._hist, self._w0 = make_rl_history("l1", 1.0 - self.order, self.dt, self.shape, self.memory, tol, horizon)
+        self._hist = None
+        if self.order < 1.0:
+            self._hist, self._w0 = make_rl_history(
+                "l1", 1.0 - self.order, self.dt, self.shape, self.memory, tol, horizon
+            )
         self.reset()
 
     def push(self, y: object) -> np.ndarray:
@@ -286,12 +297,13 @@ class CaputoDerivative(_Online):
             self._last = check_sample(x, self.shape, "y")
             return np.zeros(self.shape)
         d = np.asarray(x - self._last)
-        out = np.asarray(self._w0[0] * d + self._hist.lagged())
+        out = np.asarray(d / self.dt if self._hist is None else self._w0[0] * d + self._hist.lagged())
         if not all_finite(out):  # a NaN/Inf sample makes d, and out, non-finite
             check_sample(x, self.shape, "y")
-        slot = self._hist.record_slot()
-        slot[0] = d.reshape(-1)
-        self._hist.commit_slot()
+        if self._hist is not None:
+            slot = self._hist.record_slot()
+            slot[0] = d.reshape(-1)
+            self._hist.commit_slot()
         self._last = x
         self._n += 1
         return out

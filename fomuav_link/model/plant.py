@@ -5,7 +5,7 @@ For follower ``i`` (NEU, z up)::
     D^a x_i = v_i
     D^a v_i = (u_i + d_i(t)) / m_i(t) - g e3          u_i = sat(G_i u_c,i + f_i(t))
 
-(Caputo, ``0 < a < 1``; ``v`` is the a-order velocity). Written as Volterra equations
+(Caputo, ``0 < a <= 1``; ``v`` is the a-order velocity, dx/dt at a = 1). Written as Volterra equations
 ``v = v0 + I^a[acc]`` and ``x = x0 + I^a[v]`` with the Riemann-Liouville integral ``I^a``
 (:class:`fomuav_link.fractional.RLIntegral`, product-integration trapezoid).
 

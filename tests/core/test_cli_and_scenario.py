@@ -49,7 +49,7 @@ def _base():
         (lambda d: d["clock"].update(warp=2), "clock.warp", "unknown field"),
         (lambda d: d["followers"][3].update(x0=[1.0, 2.0]), "followers[3].x0", "3 entries"),
         (lambda d: d["followers"][2].pop("x0"), "followers[2].x0", "missing required field"),
-        (lambda d: d["model"].update(alpha=1.2), "model.alpha", "(0, 1)"),
+        (lambda d: d["model"].update(alpha=1.2), "model.alpha", "(0, 1]"),
         (lambda d: d["network"]["links"][0].update(receiver=11), "network.links[0].receiver", "follower"),
         (
             lambda d: d["followers"][1]["vehicle"].update(effectiveness=[0.7, 0.0, 1.0]),

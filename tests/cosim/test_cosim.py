@@ -294,3 +294,13 @@ def test_continue_policy_runs_on_after_a_loss_with_the_neighbour_held(tmp_path, 
     assert stats["followers"][1]["late_neighbour_samples"] > 0  # it held uav 2's last state
     assert stats["vehicles"][1]["steps_done"] == sc.clock.steps
     assert stats["vehicles"][2]["failsafe_steps"] > 0 and stats["vehicles"][0]["failsafe_steps"] == 0
+
+
+def test_integer_order_alpha_1_runs_distributed_bit_identical_to_the_simulator(tmp_path, port_block):
+    sc = apply_overrides(swarm_scenario(2, 1, duration=0.5), switching="boundary")
+    sc = _isolate(with_fields(sc, model={"alpha": 1.0}), port_block)
+    run = run_distributed(sc, tmp_path, plots=False, csv=False)
+    assert run.supervision.status == "completed", run.supervision.message
+    ref = simulate(sc, wire="mavlink")
+    assert _agree(run.result, ref) <= TOL
+    assert np.max(np.abs(run.result.m_hat - ref.m_hat)) <= 1e-9

@@ -124,3 +124,25 @@ def _with_substeps(sc, substeps):
     data = scenario_to_dict(sc)
     data["clock"]["plant_substeps"] = substeps
     return parse_scenario(data)
+
+
+def test_at_alpha_1_the_fmu_is_the_double_integrator_closed_form(fractional_fmu):
+    """Integer order through the same C code: v = v0 + acc t, x = x0 + v0 t + acc t^2 / 2, exact to
+    rounding (the trapezoid integrates the constant acc and the linear v exactly)."""
+    m = 2.0
+    start = {"alpha": 1.0, "h": 1e-3, "soe_horizon": 2.0, "m_u": m, "g": G, "memory_soe": True}
+    start |= {f"u_c_{a}": float(u) for a, u in zip("xyz", U_C)} | {"x0_x": X0[0], "v0_y": V0[1]}
+    r = fmpy.simulate_fmu(
+        str(fractional_fmu),
+        stop_time=2.0,
+        output_interval=0.01,
+        start_values=start,
+        output=["x", "y", "z", "vx", "vy", "vz", "m_true"],
+    )
+    t = r["time"][:, None]
+    acc = U_C / m - np.array([0.0, 0.0, G])
+    assert len(t) == 201 and np.all(r["m_true"] == m)
+    x = np.stack([r["x"], r["y"], r["z"]], axis=1)
+    v = np.stack([r["vx"], r["vy"], r["vz"]], axis=1)
+    np.testing.assert_allclose(v, V0 + acc * t, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(x, X0 + V0 * t + 0.5 * acc * t**2, rtol=1e-12, atol=1e-12)

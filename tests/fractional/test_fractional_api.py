@@ -126,7 +126,7 @@ def test_n_exponentials():
     assert PIStepper(0.5, 1e-3, 0.0, lambda t, y: y, memory="full").n_exponentials == 0
 
 
-@pytest.mark.parametrize("order", [0.0, -0.2, 1.5, float("nan"), float("inf"), True, "0.5", None])
+@pytest.mark.parametrize("order", [-0.2, 1.5, float("nan"), float("inf"), True, "0.5", None])
 def test_bad_order(order):
     with pytest.raises(ConfigError, match="order must be a number in"):
         RLIntegral(order, 0.01, ())
@@ -138,12 +138,19 @@ def test_bad_order(order):
         PIStepper(order, 0.01, 0.0, lambda t, y: y)
 
 
-def test_order_one_only_for_the_integral():
+def test_the_integer_ends_of_the_orders():
+    """I^0 (identity) and I^1 for the integral, D^1 (backward difference) for the derivative: the
+    integer order a = 1 through the same operators; the steppers stay fractional (0 < a < 1)."""
     RLIntegral(1.0, 0.01, ())
-    with pytest.raises(ConfigError, match=r"order must be a number in \(0, 1\)"):
-        CaputoDerivative(1.0, 0.01, ())
-    with pytest.raises(ConfigError, match="order"):
-        GLStepper(1.0, 0.01, 0.0)
+    RLIntegral(0.0, 0.01, ())
+    CaputoDerivative(1.0, 0.01, ())
+    with pytest.raises(ConfigError, match=r"order must be a number in \(0, 1\]"):
+        CaputoDerivative(0.0, 0.01, ())
+    for order in (0.0, 1.0):
+        with pytest.raises(ConfigError, match="order"):
+            GLStepper(order, 0.01, 0.0)
+        with pytest.raises(ConfigError, match="order"):
+            PIStepper(order, 0.01, 0.0, lambda t, y: y)
 
 
 @pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan"), float("inf"), "0.01"])
