@@ -93,6 +93,8 @@ def main(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args, controller=args.controller)
     out = args.out or default_out("sim", scenario, f"-{scenario.controller.kind}")
     progress = Progress(f"{scenario.name}/{scenario.controller.kind}", scenario.clock.dt, quiet=args.quiet)
+    if args.plant != "python":
+        progress.phase(f"loading the plant FMU ({args.plant})")
     with open_plant(args.plant, scenario) as plant:
         progress.stepping(scenario.clock.steps)
         result = simulate(scenario, plant=plant, wire=args.wire, progress=progress)

@@ -127,7 +127,8 @@ class ProcessSpec:
 @dataclass
 class ProcessOutcome:
     """What became of one process: ``returncode`` (negative: killed by that signal), ``lost``
-    with ``reason`` and ``detected_by`` (``liveliness`` or ``exit``), wall times (``time.time()``)."""
+    with ``reason`` and ``detected_by`` (``liveliness``, ``exit`` or ``start_timeout``), wall times
+    (``time.time()``); ``log_tail``: a lost process's last log lines (Supervisor.keep_log_tails)."""
 
     name: str
     pid: int
@@ -377,7 +378,12 @@ class Supervisor:
                 return time.monotonic() - t0
             if time.monotonic() - t0 > timeout:
                 missing = sorted(want - self._alive)
-                names = sorted({self.specs[self._owner[u]].name for u in missing})
+                late = sorted({self._owner[u] for u in missing})
+                for idx in late:  # lost too: their last log lines are kept and shown
+                    self._lose(
+                        idx, f"not alive after {timeout:.0f} s (run.start_timeout)", "start_timeout", time.time()
+                    )
+                names = [self.specs[i].name for i in late]
                 raise ProcessLost(
                     f"not alive after {timeout:.0f} s (run.start_timeout): {', '.join(names)}; see their logs"
                 )

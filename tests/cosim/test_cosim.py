@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
+from fomuav_link.launch.launcher import log_tail
 from fomuav_link.launch.run_cli import RunOptions, run_distributed
 from fomuav_link.launch.swarm import swarm_scenario, with_fields
 from pymavlink import mavutil
@@ -206,6 +207,8 @@ def test_sigkilled_controller_is_detected_and_logs_stay_complete(tmp_path, port_
         assert _tlog_parses_to_the_end(tmp_path / "vehicles" / f"vehicle_{i}.tlog") > 100
     info = json.loads((tmp_path / "processes.json").read_text())
     assert info["status"] == "process_lost" and "controller 1" in info["lost"]
+    tail = next(p["log_tail"] for p in info["processes"] if p["name"] == "controller 1")
+    assert tail and tail == log_tail(lost.log)  # its last log lines, kept for the terminal
     assert run.result is not None and run.result.status.value == "process_lost"
 
 

@@ -90,3 +90,15 @@ def test_a_port_clash_prints_the_failed_process_and_the_cause(tmp_path, port_blo
     lost = [p for p in info["processes"] if p["lost"]]
     assert [p["name"] for p in lost] == ["vehicles"]
     assert any("Address already in use" in line for line in lost[0]["log_tail"])
+
+
+@pytest.mark.slow
+def test_processes_not_alive_in_time_are_named_lost_with_their_logs(tmp_path, port_block):
+    _sc, path = _scenario_file(tmp_path, port_block, duration=2.0)
+    rc, text = _run(path, tmp_path / "run", "--start-timeout", "0.05", "--no-plots", "--no-csv")
+    assert rc == 1, text
+    assert "not alive after 0 s (run.start_timeout)" in text
+    info = json.loads((tmp_path / "run" / "processes.json").read_text())
+    lost = {p["name"]: p for p in info["processes"] if p["lost"]}
+    assert lost and all(p["detected_by"] == "start_timeout" for p in lost.values())
+    assert set(lost) <= {"leader 2", "controller 0", "controller 1"}  # the zenoh processes
