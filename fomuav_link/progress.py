@@ -19,6 +19,9 @@ adapts to what the stream is:
 
 - **quiet**: nothing at all (``--quiet``).
 
+While the processes of ``fomuav run`` start, :meth:`Progress.waiting` says how many are up and
+which are awaited (live on a terminal; a line every ``every_s`` off it).
+
 The real-time factor is simulated time over wall time since the first progress report of the
 stepping phase (start-up excluded); the ETA is the remaining simulated time at that factor.
 """
@@ -86,6 +89,8 @@ class Progress:
         self._last_line = -math.inf  # wall time of the last progress line / redraw
         self._last_pct = -math.inf
         self._live = False  # a live line is on the terminal
+        self._wait_since: float | None = None  # start of the start-up wait (waiting())
+        self._last_wait = -math.inf
         self._finished = False
 
     # ------------------------------------------------------------------ output
@@ -124,6 +129,24 @@ class Progress:
         """Announce a phase (``"starting 13 processes"``, ``"writing plots"``): one line."""
         if not self.quiet:
             self._line(text)
+
+    def waiting(self, status: str, waiting_for: list[str]) -> None:
+        """Start-up: ``status`` (e.g. ``"2/12 zenoh processes up"``), ``waiting_for`` names what is
+        awaited. A live line on a terminal; off it a line every ``every_s`` wall seconds."""
+        if self.quiet:
+            return
+        now = self.clock()
+        if self._wait_since is None:
+            self._wait_since, self._last_wait = now, now
+        names = ", ".join(waiting_for[:4]) + (f" and {len(waiting_for) - 4} more" if len(waiting_for) > 4 else "")
+        text = f"{status} after {now - self._wait_since:.0f} s" + (f", waiting for {names}" if names else "")
+        if self.tty:
+            if now - self._last_line >= self.redraw_s:
+                self._write(f"\r\x1b[K{self.label} starting: {text}")
+                self._live, self._last_line = True, now
+        elif now - self._last_wait >= self.every_s:
+            self._line(f"still starting: {text}")
+            self._last_wait = now
 
     def stepping(self, steps: int) -> None:
         """Announce the stepping phase of ``steps`` control steps."""

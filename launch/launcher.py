@@ -361,14 +361,21 @@ class Supervisor:
                 lost.append(idx)
         return lost
 
-    def wait_alive(self, timeout: float) -> float:
+    def wait_alive(self, timeout: float, on_wait: Callable[[int, int, list[str]], None] | None = None) -> float:
         """Block until every UAV token is present (s taken); raises ProcessLost naming the missing
-        or dead processes."""
+        or dead processes. ``on_wait(up, total, waiting_for)`` is called at every poll: how many
+        of the processes with liveliness tokens have declared all of theirs, of how many, and the
+        names of the others."""
         from fomuav_link.errors import ProcessLost
 
         t0 = time.monotonic()
         want = set(self._owner)
         while True:
+            if on_wait is not None:
+                seen = self._alive | self._done
+                token_specs = [s for s in self.specs if s.uavs]
+                names = [s.name for s in token_specs if not set(s.uavs) <= seen]
+                on_wait(len(token_specs) - len(names), len(token_specs), names)
             lost = self._drain(self.poll_s) + self._check_suspects() + self._poll_children(run_over=False)
             if self._interrupted:
                 raise KeyboardInterrupt(self._interrupted)

@@ -291,7 +291,10 @@ def run_distributed(
         with sup:
             sup.start()
             try:
-                start_s = sup.wait_alive(sc.run.start_timeout)
+                start_s = sup.wait_alive(
+                    sc.run.start_timeout,
+                    on_wait=lambda up, total, names: progress.waiting(f"{up}/{total} zenoh processes up", names),
+                )
             except ProcessLost as exc:
                 sup.stop()
                 sres = SupervisionResult("process_lost", str(exc), sup._outcomes, 0.0)

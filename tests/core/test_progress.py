@@ -70,3 +70,23 @@ def test_quiet_writes_nothing():
     _drive(p, clock, 100, 0.01)
     p.close()
     assert out.getvalue() == ""
+
+
+def test_start_up_says_who_is_awaited_every_ten_seconds_off_a_terminal_and_live_on_one():
+    for tty in (False, True):
+        out, clock = io.StringIO(), _Clock()
+        p = Progress("run", 0.01, stream=out, tty=tty, clock=clock)
+        p.phase("starting 4 processes")
+        for i in range(250):  # 25 s of polls every 0.1 s
+            clock.t += 0.1
+            p.waiting("2/3 up", ["controller 1"] if i < 240 else [])
+        p.phase("all 4 processes alive after 25.0 s")
+        text = out.getvalue()
+        if not tty:
+            lines = [ln for ln in text.splitlines() if "still starting" in ln]
+            stamps = [float(ln.split("]")[0].strip("[ s")) for ln in lines]
+            assert len(stamps) == 2 and 10.0 <= stamps[0] <= 10.5 and stamps[1] - stamps[0] >= 10.0, lines
+            assert lines[0].endswith("still starting: 2/3 up after 10 s, waiting for controller 1")
+        else:
+            assert text.count("\n") == 2 and "run starting: 2/3 up after 24 s" in text
+            assert text.rstrip().endswith("run: all 4 processes alive after 25.0 s")
