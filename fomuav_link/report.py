@@ -335,6 +335,10 @@ def compare_markdown(scenario_name: str, metrics: dict[str, Metrics], notes: lis
     ]
     for name, _unit, _d in metric_definitions():
         lines.append(f"| `{name}` | " + " | ".join(_fmt(v[name]) for v in m.values()) + " |")
+    why = {kind: missing_reasons(mt) for kind, mt in metrics.items()}
+    if any(why.values()):
+        lines += ["", "## Why some values are n/a", ""]
+        lines += [f"- `{kind}`, `{name}`: {reason}" for kind, w in why.items() for name, reason in w.items()]
     lines += ["", "## Metric definitions", "", definitions_markdown()]
     return "\n".join(lines) + "\n"
 

@@ -249,6 +249,8 @@ def test_fomuav_compare_end_to_end(tmp_path):
     text = (tmp_path / "compare.md").read_text()
     for needle in ("Table 1", "Table 2", "0.061", "22.5", "ours: `ftag`", "ours: `published`", "Metric definitions"):
         assert needle in text
+    # 0.5 s: nothing has converged yet, and each n/a says why
+    assert "- `ftag`, `convergence_time`: no convergence: " in text
     data = json.loads((tmp_path / "compare.json").read_text())
     assert set(data) == {"ftag", "baseline", "published"}
     assert all((tmp_path / k / "metrics.json").exists() for k in data)
