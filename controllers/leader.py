@@ -7,7 +7,9 @@ velocity, float64, built exactly as the in-process simulator builds it,
 (followers read it at exact stamps, so how far ahead it is changes nothing). Real time: step ``k``
 is published at wall time ``t0 + k dt`` (batched ``floor(tau/dt)`` steps, like a follower).
 
-Writes ``<out>/leader_<id>.npz``: ``k`` (K+1,), ``x``, ``v_alpha`` (K+1, 3).
+Writes ``<out>/leader_<id>.npz``: ``k`` (K+1,), ``x``, ``v_alpha`` (K+1, 3). With ``vehicle``
+(a :class:`fomuav_link.sitl.kinematic.KinematicVehicle`) the leader is also a MAVLink vehicle:
+each step's state goes out as its telemetry and into its ``vehicle_<id>.tlog``.
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ class LeaderProcess:
         start_timeout: s to wait for every follower that listens to it to be alive.
     """
 
-    def __init__(self, scenario: Scenario, uav: int, bus, out_dir: Path, *, start_timeout: float = 30.0):
+    def __init__(self, scenario: Scenario, uav: int, bus, out_dir: Path, *, start_timeout: float = 30.0, vehicle=None):
+        self.vehicle = vehicle
         self.sc = scenario
         self.uav = int(uav)
         self.bus = bus
@@ -98,6 +101,8 @@ class LeaderProcess:
                 s = leader.step(k)
                 xs[k], vs[k] = s.x, s.v_alpha
                 pub.add(k, k * dt, s.x, s.v_alpha)
+                if self.vehicle is not None:
+                    self.vehicle.step(k, s.x, s.v_alpha)
                 st.steps_done = k
             pub.flush(final=True)
             st.messages = pub.messages

@@ -2,8 +2,14 @@
 
 Built on :class:`fomuav_link.transport.mavlink_endpoint.MavlinkEndpoint` (one UDP socket, the
 fast codec for the hot messages, signing when the scenario has a key). The controller is a
-MAVLink peer of its vehicle (system id ``uav + 1``, component 1) with system id 255 and
-component 190 (a companion computer / ground station id, as offboard controllers use).
+MAVLink peer of its vehicle (system id ``uav + 1``, component 1) with its own identity: the
+vehicle's system id and component 191 (MAV_COMP_ID_ONBOARD_COMPUTER, a companion computer),
+and it sends a HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) once a second of simulated time, in the
+datagram of that step's setpoint.
+
+Velocity: LOCAL_POSITION_NED ``vx..vz`` is the physical dx/dt; the a-order velocity ``D^a x``
+the containment law needs comes in DEBUG_VECT ``v_alpha`` (NED, float32), sent just before
+LOCAL_POSITION_NED in the same datagram with ``time_usec = time_boot_ms * 1000``.
 
 Lockstep (docs/ARCHITECTURE.md): the vehicle at step ``k`` sends LOCAL_POSITION_NED with
 ``time_boot_ms = round(k dt 1000)``; :meth:`VehicleClient.wait_state` blocks (``select``, never
@@ -47,13 +53,14 @@ __all__ = [
 #: 60 frames a step for 10 vehicles). ``--signals-every 1`` restores every step.
 SIGNALS_EVERY = 10
 
-CONTROLLER_SYSID = 255
-CONTROLLER_COMPID = 190
+CONTROLLER_SYSID = 255  # a ground-station id (tools that talk to a vehicle without a controller)
+CONTROLLER_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_RESULT_ACCEPTED = 0
 MSG_STATUSTEXT = 253
 #: what a controller reads while stepping: its telemetry and the vehicle's notices (failsafe)
-_STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, MSG_STATUSTEXT))
+_STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, codec.MSG_DEBUG_VECT, MSG_STATUSTEXT))
+V_ALPHA = "v_alpha"
 
 
 def encode_debug_vect(seq: int, sysid: int, compid: int, name: bytes, time_usec: int, x, y, z) -> bytes:
@@ -144,8 +151,10 @@ class VehicleClient:
         self.m_u, self.g, self.max_thrust = float(m_u), float(g), float(max_thrust)
         # bind the wildcard address: the vehicle may be on another host (or network namespace)
         self.ep = MavlinkEndpoint(
-            CONTROLLER_SYSID, CONTROLLER_COMPID, bind=("0.0.0.0", 0), remotes=[self.address], signing_key=signing_key
+            self.target, CONTROLLER_COMPID, bind=("0.0.0.0", 0), remotes=[self.address], signing_key=signing_key
         )
+        self.heartbeat_every = max(1, int(round(1.0 / self.dt)))
+        self._v_alpha: dict[int, tuple[float, float, float]] = {}
         self.stats = LinkStats()
         self.statustext: list[str] = []
         self._fast = signing_key is None
@@ -165,9 +174,16 @@ class VehicleClient:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def _heartbeat_msg(self):
+        # MAV_TYPE_ONBOARD_CONTROLLER (18), MAV_AUTOPILOT_INVALID (8), MAV_STATE_ACTIVE
+        return self.ep.mav.heartbeat_encode(18, 8, 0, 0, 4)
+
     def _heartbeat(self) -> None:
-        # MAV_TYPE_ONBOARD_CONTROLLER (18), MAV_AUTOPILOT_INVALID (8)
-        self.ep.send(self.ep.mav.heartbeat_encode(18, 8, 0, 0, 4))
+        self.ep.send(self._heartbeat_msg())
+
+    def heartbeat_frame(self, k: int) -> bytes:
+        """A HEARTBEAT frame when step ``k`` is a whole second of simulated time, else b""."""
+        return self.ep.pack(self._heartbeat_msg()) if k % self.heartbeat_every == 0 else b""
 
     def _note(self, r) -> None:
         if r.name == "STATUSTEXT":
@@ -213,7 +229,8 @@ class VehicleClient:
     def wait_state(self, k: int, timeout: float, newest: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
         """``(k_read, x (3,), v (3,))`` NEU from the LOCAL_POSITION_NED of step ``k``.
 
-        Only LOCAL_POSITION_NED and STATUSTEXT are decoded (the step's other frames are passed over).
+        Only LOCAL_POSITION_NED, DEBUG_VECT (``v_alpha``: the a-order velocity returned as ``v``)
+        and STATUSTEXT are decoded (the step's other frames are passed over).
         Lockstep (``newest=False``): exactly step ``k``; other stamps are counted as stale.
         Real time (``newest=True``): the newest telemetry stamped ``>= k`` (skipped steps counted).
         Raises TransportError after ``timeout`` s without it.
@@ -224,6 +241,12 @@ class VehicleClient:
         found = None
         while True:
             for r in self.ep.receive(only=_STEPPING_READS):  # ATTITUDE, m_true, ...: not decoded
+                if r.msg_id == codec.MSG_DEBUG_VECT and r.sysid == self.target:
+                    name = r.msg.name if isinstance(r.msg.name, str) else r.msg.name.decode(errors="replace")
+                    if name.rstrip("\x00") == V_ALPHA:
+                        m = r.msg
+                        self._v_alpha[int(m.time_usec // 1000)] = (m.x, m.y, m.z)
+                    continue
                 if r.msg_id == codec.MSG_LOCAL_POSITION_NED and r.sysid == self.target:
                     m = r.msg
                     self.stats.telemetry += 1
@@ -240,19 +263,23 @@ class VehicleClient:
                         self.stats.stale += 1
                 else:
                     self._note(r)
-            if found is not None:
+            if found is not None and found.time_boot_ms in self._v_alpha:
                 break
             left = deadline - time.monotonic()
             if left <= 0:
-                raise TransportError(f"vehicle {self.uav}: no telemetry of step {k} ({want} ms) within {timeout:.0f} s")
+                what = "DEBUG_VECT v_alpha" if found is not None else "telemetry"
+                raise TransportError(f"vehicle {self.uav}: no {what} of step {k} ({want} ms) within {timeout:.0f} s")
             self.ep.wait(min(left, 1.0))
         self.stats.wait_s += time.monotonic() - t0
         k_read = k
         if found.time_boot_ms != want:
             k_read = step_of_time_boot_ms(found.time_boot_ms, self.dt)
             self.stats.skipped_steps += k_read - k
+        va = self._v_alpha.pop(found.time_boot_ms)
+        for stamp in [s for s in self._v_alpha if s < found.time_boot_ms]:
+            del self._v_alpha[stamp]
         x = np.array((found.x, found.y, -found.z))
-        v = np.array((found.vx, found.vy, -found.vz))
+        v = np.array((va[0], va[1], -va[2]))
         return k_read, x, v
 
     def setpoint_frames(self, k: int, u_c: np.ndarray) -> bytes:
@@ -343,8 +370,9 @@ class VehicleClient:
         signals: dict[str, np.ndarray] | None = None,
         scalars: dict[str, float] | None = None,
     ) -> None:
-        """The setpoint of step ``k`` and, if given, the step's signals, in one datagram."""
-        frames = self.setpoint_frames(k, u_c)
+        """The setpoint of step ``k``, the controller's HEARTBEAT on whole seconds and, if given,
+        the step's signals, in one datagram."""
+        frames = self.setpoint_frames(k, u_c) + self.heartbeat_frame(k)
         if signals is not None:
             frames += self.signal_frames(k, signals, scalars or {})
         self.send(frames)

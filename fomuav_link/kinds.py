@@ -19,6 +19,8 @@ __all__ = [
     "ProcessLossPolicy",
     "VehicleProcesses",
     "WireKind",
+    "PortsKind",
+    "StartKind",
     "CONTROLLER_KINDS",
     "SWITCHING_KINDS",
     "SETPOINT_KINDS",
@@ -28,6 +30,8 @@ __all__ = [
     "PROCESS_LOSS_POLICIES",
     "VEHICLE_PROCESSES",
     "WIRE_KINDS",
+    "PORTS_KINDS",
+    "START_KINDS",
 ]
 
 ControllerKind = Literal["ftag", "published", "baseline"]
@@ -39,6 +43,8 @@ ZenohTopology = Literal["mesh", "router"]
 ProcessLossPolicy = Literal["abort", "continue"]
 VehicleProcesses = Literal["one", "per-uav"]
 WireKind = Literal["none", "mavlink"]  # the simulator's float32 rounding of the MAVLink wire
+PortsKind = Literal["px4", "bind"]  # a vehicle's UDP ports: PX4 SITL's (sends first) or it listens
+StartKind = Literal["auto", "boot", "armed"]  # when a vehicle process's simulated time starts
 
 CONTROLLER_KINDS: tuple[str, ...] = get_args(ControllerKind)
 SWITCHING_KINDS: tuple[str, ...] = get_args(SwitchingKind)
@@ -49,3 +55,5 @@ ZENOH_TOPOLOGIES: tuple[str, ...] = get_args(ZenohTopology)
 PROCESS_LOSS_POLICIES: tuple[str, ...] = get_args(ProcessLossPolicy)
 VEHICLE_PROCESSES: tuple[str, ...] = get_args(VehicleProcesses)
 WIRE_KINDS: tuple[str, ...] = get_args(WireKind)
+PORTS_KINDS: tuple[str, ...] = get_args(PortsKind)
+START_KINDS: tuple[str, ...] = get_args(StartKind)

@@ -34,8 +34,10 @@ from .kinds import (
     ClockKind,
     ControllerKind,
     MemoryKind,
+    PortsKind,
     ProcessLossPolicy,
     SetpointKind,
+    StartKind,
     SwitchingKind,
     VehicleProcesses,
     ZenohTopology,
@@ -60,6 +62,7 @@ __all__ = [
     "NNSpec",
     "ControllerSpec",
     "SitlSpec",
+    "AutopilotSpec",
     "ZenohSpec",
     "RunSpec",
     "load_scenario",
@@ -354,31 +357,85 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class SitlSpec:
-    """Vehicle endpoints: vehicle ``i`` listens on UDP ``host:base_port + i`` (system id i+1,
-    component 1); ``home`` is (lat deg, lon deg, alt m AMSL) for GLOBAL_POSITION_INT;
+    """Vehicle endpoints (system id i+1, component 1; docs/sitl.md).
+
+    ``ports = "px4"`` (default, as PX4 SITL): vehicle ``i`` binds ``host:local_port + i`` and
+    sends its API link to ``remote_host:api_port + i`` (vehicles ``i > 9`` share ``api_port +
+    9``, as PX4) and, with ``gcs``, its GCS link to ``remote_host:gcs_port`` (from ``gcs_local_port
+    + i``), answering whoever talks back. ``ports = "bind"``: vehicle ``i`` listens on
+    ``host:base_port + i`` and answers every peer that writes to it (what ``fomuav run`` uses,
+    on a port block of its own). ``home`` is (lat deg, lon deg, alt m AMSL) of the local origin;
     ``peer_timeout`` s before a silent client is dropped; ``signing_key`` hex (empty = off).
     ``lockstep_timeout``: in lockstep, simulated time stands still while a vehicle waits, so its
     failsafe fires after this many seconds of wall clock without the setpoint of the current step
-    (longer than ``vehicle.setpoint_timeout``: a loaded machine can stall a process for a second)."""
+    (longer than ``vehicle.setpoint_timeout``: a loaded machine can stall a process for a second).
+    ``ground``: a ground plane at height ``ground_z`` m (NEU z) that vehicles rest on.
+    ``start``: when simulated time starts: ``boot`` (at once, as PX4), ``armed`` (once every
+    vehicle of the process is armed: what co-simulation runs need) or ``auto`` (``armed`` for
+    the lockstep clock, ``boot`` for real time)."""
 
     host: str = "127.0.0.1"
     base_port: int = 14540
     transport: Literal["udp"] = "udp"
+    ports: PortsKind = "px4"
+    remote_host: str = "127.0.0.1"
+    api_port: int = 14540
+    local_port: int = 14580
+    gcs: bool = True
+    gcs_port: int = 14550
+    gcs_local_port: int = 18570
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
     peer_timeout: float = 5.0
     signing_key: str = ""
     out: tuple[str, ...] = ()
     lockstep_timeout: float = 5.0
+    ground: bool = True
+    ground_z: float = 0.0
+    start: StartKind = "auto"
 
     def _check(self, path: str) -> None:
         _require(self.lockstep_timeout > 0, f"{path}.lockstep_timeout", f"must be > 0 s, got {self.lockstep_timeout}")
-        _require(1 <= self.base_port <= 65535, f"{path}.base_port", f"must be a UDP port, got {self.base_port}")
+        for name in ("base_port", "api_port", "local_port", "gcs_port", "gcs_local_port"):
+            port = getattr(self, name)
+            _require(1 <= port <= 65535, f"{path}.{name}", f"must be a UDP port, got {port}")
+        _require(math.isfinite(self.ground_z), f"{path}.ground_z", f"must be finite, got {self.ground_z}")
         if self.signing_key:
             try:
                 key = bytes.fromhex(self.signing_key)
             except ValueError:
                 raise ScenarioError(f"{path}.signing_key", "must be hex") from None
             _require(len(key) == 32, f"{path}.signing_key", f"must be 32 bytes (64 hex digits), got {len(key)} bytes")
+
+
+@dataclass(frozen=True)
+class AutopilotSpec:
+    """The vehicles' onboard autopilot (docs/autopilot.md): gains of its tracking law default to
+    the controller's (``controller.lambda1`` ...) with the ``switching`` term and ``phi`` given
+    here; reference speed limits ``xy_speed``, ``up_speed``, ``down_speed`` m/s; ``land_speed``
+    m/s; ``takeoff_alt`` m above the take-off point (PX4 MIS_TAKEOFF_ALT); ``rtl_alt`` m above
+    home (PX4 RTL_RETURN_ALT); ``acceptance_radius`` m (waypoints, take-off); ``disarm_land`` s
+    landed before the auto-disarm (PX4 COM_DISARM_LAND), ``disarm_preflight`` s armed on the
+    ground without taking off (COM_DISARM_PRFLT); ``landed_time`` s of ground contact before
+    the vehicle counts as landed."""
+
+    switching: SwitchingKind = "boundary"
+    phi: float = 0.05
+    xy_speed: float = 2.0
+    up_speed: float = 1.0
+    down_speed: float = 1.0
+    land_speed: float = 0.7
+    takeoff_alt: float = 2.5
+    rtl_alt: float = 10.0
+    acceptance_radius: float = 0.3
+    disarm_land: float = 2.0
+    disarm_preflight: float = 10.0
+    landed_time: float = 0.5
+
+    def _check(self, path: str) -> None:
+        for name in ("phi", "xy_speed", "up_speed", "down_speed", "land_speed", "takeoff_alt", "acceptance_radius"):
+            _require(getattr(self, name) > 0, f"{path}.{name}", f"must be > 0, got {getattr(self, name)}")
+        for name in ("rtl_alt", "disarm_land", "disarm_preflight", "landed_time"):
+            _require(getattr(self, name) >= 0, f"{path}.{name}", f"must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -420,6 +477,7 @@ class Scenario:
     network: NetworkSpec = NetworkSpec()
     controller: ControllerSpec = ControllerSpec()
     sitl: SitlSpec = SitlSpec()
+    autopilot: AutopilotSpec = AutopilotSpec()
     zenoh: ZenohSpec = ZenohSpec()
     run: RunSpec = RunSpec()
 

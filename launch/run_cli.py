@@ -46,6 +46,7 @@ from fomuav_link.kinds import (
 from fomuav_link.progress import Progress
 from fomuav_link.scenario import (
     Scenario,
+    SitlSpec,
     apply_overrides,
     dump_scenario_toml,
     load_scenario,
@@ -54,6 +55,7 @@ from fomuav_link.scenario import (
 )
 
 from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
+from .ports import free_port_block
 
 __all__ = [
     "add_arguments",
@@ -80,7 +82,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="peers in a mesh or clients of a router (default: scenario.zenoh.topology)",
     )
     parser.add_argument("--zenoh-port", type=int, help="zenoh base port (default scenario.zenoh.base_port)")
-    parser.add_argument("--sitl-port", type=int, help="vehicles' base UDP port (default scenario.sitl.base_port)")
+    parser.add_argument(
+        "--sitl-port",
+        type=int,
+        help="vehicles' base UDP port, vehicle i on PORT + i (default scenario.sitl.base_port; left at PX4's 14540: a free block)",
+    )
     parser.add_argument("--duration", type=float, help="simulated time, s")
     parser.add_argument("--dt", type=float, help="control step, s")
     parser.add_argument(
@@ -135,6 +141,11 @@ def resolve_run_scenario(args) -> Scenario:
     ):
         if value is not None:
             data.setdefault(section, {})[name] = value
+    if args.sitl_port is None and data.get("sitl", {}).get("base_port", SitlSpec.base_port) == SitlSpec.base_port:
+        # the vehicles bind (base_port + id): PX4's 14540 block belongs to `fomuav sitl` users and
+        # to other runs on the machine, so a run takes a free block of its own
+        n = len(data.get("followers", [])) + len(data.get("leaders", []))
+        data.setdefault("sitl", {})["base_port"] = free_port_block(n)
     return parse_scenario(data)
 
 
@@ -171,7 +182,12 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
     vdir, sdir, ldir = out / "vehicles", out / "signals", out / "logs"
     wrap = opt.wrap or (lambda name: ())
     specs = []
-    sitl_common = ("--scenario", str(scenario_file), "--log-dir", str(vdir), "--plant", opt.plant)
+    # bind mode on the run's own port block (scenario.sitl.base_port), time from arming, the
+    # scenario's duration: a co-simulation, not PX4's fixed ports (concurrent runs never collide)
+    sitl_common = (
+        *("--scenario", str(scenario_file), "--log-dir", str(vdir), "--plant", opt.plant),
+        *("--ports", "bind", "--port", str(sc.sitl.base_port), "--start", "armed", "--steps", str(sc.clock.steps)),
+    )
     if sc.run.vehicle_processes == "one":
         ids = ",".join(str(i) for i in sc.follower_ids)
         name = "vehicles"
@@ -201,7 +217,10 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
     zen = ("--lease-ms", str(opt.lease_ms)) + (("--zenoh-config", opt.zenoh_config) if opt.zenoh_config else ())
     for lid in sc.leader_ids:
         name = f"leader {lid}"
-        argv = fomuav_argv("leader", "--id", str(lid), "--scenario", str(scenario_file), "--out", str(sdir), *zen)
+        argv = fomuav_argv(
+            *("leader", "--id", str(lid), "--scenario", str(scenario_file), "--out", str(sdir), *zen),
+            *("--log-dir", str(vdir), "--port", str(sc.sitl.base_port)),
+        )
         specs.append(ProcessSpec(name, tuple(argv), ldir / f"leader_{lid}.log", (lid,), wrap(name)))
     for fid in sc.follower_ids:
         name = f"controller {fid}"

@@ -2,7 +2,9 @@
 
 Examples::
 
-    fomuav sitl --ids 0-9                         # Example 2's followers on 14540..14549
+    fomuav sitl --id 0 --clock realtime           # as PX4 SITL: MAVSDK udpin://0.0.0.0:14540,
+                                                  # QGroundControl / MAVProxy on 14550
+    fomuav sitl --ids 0-9 --port 14540            # bind mode: vehicle i listens on 14540 + i
     fomuav sitl --id 3 --out udp:127.0.0.1:14600  # one vehicle, telemetry pushed to a listener
     fomuav sitl --ids 0,1 --clock realtime --signing-key 00ff...  (64 hex digits)
 
@@ -18,8 +20,9 @@ import sys
 from pathlib import Path
 
 from fomuav_link.errors import ConfigError
-from fomuav_link.kinds import CLOCK_KINDS
+from fomuav_link.kinds import CLOCK_KINDS, PORTS_KINDS, START_KINDS
 from fomuav_link.scenario import load_scenario
+from fomuav_link.timebase import whole_ratio
 from fomuav_link.transport.mavlink_endpoint import parse_udp_url
 
 from .emulator import Emulator, EmulatorConfig, ExitStatus
@@ -36,8 +39,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default=None, help="scenario TOML file or built-in name (default example2)")
     parser.add_argument("--host", default=None, help="address to bind (default scenario.sitl.host)")
     parser.add_argument(
-        "--port", type=int, default=None, help="base UDP port: vehicle i on PORT+i (default scenario.sitl.base_port)"
+        "--ports",
+        choices=PORTS_KINDS,
+        default=None,
+        help="px4: send to 14540+i / 14550 from 14580+i, as PX4 SITL; bind: listen on --port+i (default scenario.sitl.ports)",
     )
+    parser.add_argument(
+        "--port", type=int, default=None, help="bind mode's base UDP port: vehicle i on PORT+i (implies --ports bind)"
+    )
+    parser.add_argument("--remote-host", default=None, help="px4 mode: where the API/GCS links go (default 127.0.0.1)")
+    parser.add_argument("--api-port", type=int, default=None, help="px4 mode: vehicle i sends to API_PORT+i (14540)")
+    parser.add_argument("--local-port", type=int, default=None, help="px4 mode: vehicle i binds LOCAL_PORT+i (14580)")
+    parser.add_argument("--gcs-port", type=int, default=None, help="px4 mode: the GCS link's port (14550)")
+    parser.add_argument("--no-gcs", action="store_true", help="px4 mode: no GCS link")
+    parser.add_argument(
+        "--start",
+        choices=START_KINDS[1:],
+        default=None,
+        help="time starts at boot (PX4) or once every vehicle is armed (default: armed in lockstep, boot in real time)",
+    )
+    parser.add_argument("--duration", type=float, default=None, help="simulated seconds to run (default: see --steps)")
     parser.add_argument("--clock", choices=CLOCK_KINDS, default=None, help="default scenario.clock.mode")
     parser.add_argument(
         "--plant",
@@ -57,7 +78,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="udp:HOST:PORT",
         help="also send telemetry here unprompted (repeatable)",
     )
-    parser.add_argument("--steps", type=int, default=None, help="control steps to run (default scenario duration / dt)")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="control steps to run, 0 = until SIGINT/SIGTERM (default: the scenario's duration in lockstep, "
+        "until stopped in real time)",
+    )
 
 
 def parse_ids(text: str, follower_ids: tuple[int, ...]) -> tuple[int, ...]:
@@ -106,18 +133,41 @@ def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
     parse_plant_spec(args.plant)
     key = _signing_key(args.signing_key if args.signing_key is not None else sc.sitl.signing_key)
     outs = tuple(parse_udp_url(u) for u in (*sc.sitl.out, *args.out))
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps: must be >= 1, got {args.steps}")
+    if args.steps is not None and args.steps < 0:
+        raise ConfigError(f"--steps: must be >= 0 (0: until stopped), got {args.steps}")
+    clock = args.clock or sc.clock.mode
+    ports = "bind" if args.port is not None else (args.ports or sc.sitl.ports)
+    # PX4's ports in real time: a PX4-like vehicle (time from boot, until stopped); lockstep or
+    # bind mode: a co-simulation vehicle (time from arming, the scenario's duration)
+    px4_like = clock == "realtime" and ports == "px4"
+    start = args.start or (sc.sitl.start if sc.sitl.start != "auto" else ("boot" if px4_like else "armed"))
+    if args.duration is not None:
+        if not (args.duration > 0 and whole_ratio(args.duration, sc.clock.dt) is not None):
+            raise ConfigError(
+                f"--duration: must be > 0 and a whole number of steps of {sc.clock.dt} s, got {args.duration}"
+            )
+        steps = whole_ratio(args.duration, sc.clock.dt)
+    elif args.steps is not None:
+        steps = args.steps
+    else:
+        steps = 0 if px4_like else sc.clock.steps
     cfg = EmulatorConfig(
         scenario=sc,
         vehicle_ids=ids,
         log_dir=Path(args.log_dir),
-        host=args.host or sc.sitl.host,
+        host=args.host or (sc.sitl.host if ports == "bind" else "0.0.0.0"),
         base_port=args.port if args.port is not None else sc.sitl.base_port,
-        clock=args.clock or sc.clock.mode,
-        steps=args.steps if args.steps is not None else sc.clock.steps,
+        clock=clock,
+        steps=steps,
         outs=outs,
         signing_key=key,
+        ports=ports,
+        remote_host=args.remote_host or sc.sitl.remote_host,
+        api_port=args.api_port if args.api_port is not None else sc.sitl.api_port,
+        local_port=args.local_port if args.local_port is not None else sc.sitl.local_port,
+        gcs=sc.sitl.gcs and not args.no_gcs,
+        gcs_port=args.gcs_port if args.gcs_port is not None else sc.sitl.gcs_port,
+        start=start,
     )
     cfg.check()
     return cfg, args.plant
@@ -128,9 +178,14 @@ def main(args: argparse.Namespace) -> int:
     cfg, plant_spec = build_config(args)
     plant = make_plant(plant_spec, cfg.scenario, cfg.vehicle_ids)
     emu = Emulator(cfg, plant)
-    ports = ", ".join(f"{cfg.host}:{cfg.base_port + i}" for i in cfg.vehicle_ids)
+    where = "; ".join(
+        f"{i}: udp {cfg.bind_of(i)[0]}:{cfg.bind_of(i)[1]}"
+        + (" -> " + ", ".join(f"{h}:{p}" for h, p in cfg.remotes_of(i)) if cfg.remotes_of(i) else "")
+        for i in cfg.vehicle_ids
+    )
+    length = f"{cfg.steps} steps" if cfg.steps else "until stopped"
     print(
-        f"fomuav sitl: vehicles {list(cfg.vehicle_ids)} on udp {ports}, clock {cfg.clock}, {cfg.steps} steps",
+        f"fomuav sitl: vehicles {where}; clock {cfg.clock}, start at {cfg.start}, {length}",
         file=sys.stderr,
         flush=True,
     )

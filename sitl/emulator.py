@@ -5,9 +5,17 @@ core's ``FractionalPlant`` or ``fomuav_link.fmu.plant.FMUPlant``) carries every 
 process; each vehicle has its own MAVLink endpoint (:class:`.vehicle.VehicleEndpoint`). A single
 ``select`` loop serves all sockets (never busy-waits); the clock object (:mod:`.clock`,
 ``lockstep`` or ``realtime``) decides when to step (docs/ARCHITECTURE.md, "Lockstep protocol").
-At ``k = steps`` the vehicles stop stepping and keep answering. Time does not advance before
-every vehicle of the process has been armed once (disarmed vehicles have not taken off; a
-vehicle disarmed later is stepped with zero thrust).
+At ``k = steps`` the vehicles stop stepping and keep answering (``steps = 0``: no end, a
+standalone vehicle lives until SIGINT/SIGTERM). With ``start = "armed"`` time does not advance
+before every vehicle of the process has been armed once (co-simulation: the vehicles boot in
+OFFBOARD and wait for their controllers); with ``start = "boot"`` it runs from boot (PX4 SITL:
+the vehicles boot in HOLD and rest on the ground). A disarmed vehicle is stepped with zero
+thrust.
+
+Ground (``ground_z``, python plant): after every step a vehicle below the plane is put back on
+it at rest (:meth:`~fomuav_link.model.plant.FractionalPlant.restart`: its fractional memory
+restarts there; an inelastic contact with friction: a vehicle already resting keeps its
+horizontal position); such a vehicle is in ``contact`` for the landed detection.
 
 Outputs (``log_dir``): one ``vehicle_<i>.tlog`` per vehicle (every frame in and out; timestamps
 from the clock: lockstep logs are :data:`~fomuav_link.transport.tlog.LOCKSTEP_EPOCH_US` +
@@ -18,17 +26,19 @@ simulated time), and at the end or on SIGINT/SIGTERM ``vehicle_<i>.npz`` and
 from __future__ import annotations
 
 import enum
+import math
 import select
 import signal
 import socket
 import time
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from fomuav_link.errors import ConfigError, NumericalError
+from fomuav_link.kinds import PORTS_KINDS, START_KINDS
 from fomuav_link.model.plant import Plant
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import whole_ratio
@@ -36,9 +46,11 @@ from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
 from .clock import CLOCK_KINDS, Clock, make_clock
+from .modes import Mode
 from .recorder import Recorder
 from .telemetry import VehicleSnapshot
 from .vehicle import VehicleEndpoint, VehicleParams
+from .vehicle_params import PlantAccess
 
 __all__ = ["EmulatorConfig", "ExitStatus", "EmulatorResult", "Emulator"]
 
@@ -47,10 +59,14 @@ __all__ = ["EmulatorConfig", "ExitStatus", "EmulatorResult", "Emulator"]
 class EmulatorConfig:
     """Everything one emulator process needs.
 
-    ``vehicle_ids`` global follower ids hosted here; vehicle ``i`` binds ``host:base_port + i``;
-    ``clock`` ``lockstep`` | ``realtime``; ``steps`` control steps to run; ``outs`` extra
-    (host, port) destinations that get telemetry unprompted; ``signing_key`` 32 bytes or None;
-    ``resend_interval`` s between re-sends of a waiting step's telemetry.
+    ``vehicle_ids`` global follower ids hosted here; ``ports`` ``px4`` (vehicle ``i`` binds
+    ``host:local_port + i`` and sends to ``remote_host:api_port + i`` -- ``api_port + 9`` for
+    ``i > 9``, as PX4 -- and, with ``gcs``, to ``remote_host:gcs_port``) or ``bind`` (vehicle
+    ``i`` binds ``host:base_port + i`` and answers whoever writes); ``clock`` ``lockstep`` |
+    ``realtime``; ``steps`` control steps to run (0: until stopped); ``start`` ``boot`` |
+    ``armed`` (see the module docstring); ``outs`` extra (host, port) destinations that get
+    telemetry unprompted; ``signing_key`` 32 bytes or None; ``resend_interval`` s between
+    re-sends of a waiting step's telemetry.
     """
 
     scenario: Scenario
@@ -63,6 +79,26 @@ class EmulatorConfig:
     outs: tuple[tuple[str, int], ...] = ()
     signing_key: bytes | None = None
     resend_interval: float = 0.2
+    ports: str = "bind"
+    remote_host: str = "127.0.0.1"
+    api_port: int = 14540
+    local_port: int = 14580
+    gcs: bool = False
+    gcs_port: int = 14550
+    start: str = "armed"
+
+    def bind_of(self, vid: int) -> tuple[str, int]:
+        """Where vehicle ``vid`` binds."""
+        return (self.host, (self.local_port if self.ports == "px4" else self.base_port) + vid)
+
+    def remotes_of(self, vid: int) -> tuple[tuple[str, int], ...]:
+        """Where vehicle ``vid`` sends unprompted (PX4 ports: its API and GCS links; ``outs``)."""
+        out = list(self.outs)
+        if self.ports == "px4":
+            out.append((self.remote_host, self.api_port + min(vid, 9)))
+            if self.gcs:
+                out.append((self.remote_host, self.gcs_port))
+        return tuple(dict.fromkeys(out))
 
     def check(self) -> None:
         """Raise ConfigError naming the offending field."""
@@ -70,16 +106,22 @@ class EmulatorConfig:
             raise ConfigError("vehicle_ids: need at least one vehicle id")
         if self.clock not in CLOCK_KINDS:
             raise ConfigError(f"clock: must be one of {CLOCK_KINDS}, got {self.clock!r}")
-        if self.steps < 1:
-            raise ConfigError(f"steps: must be >= 1, got {self.steps}")
+        if self.steps < 0:
+            raise ConfigError(f"steps: must be >= 0 (0: until stopped), got {self.steps}")
+        if self.ports not in PORTS_KINDS:
+            raise ConfigError(f"ports: must be one of {PORTS_KINDS}, got {self.ports!r}")
+        if self.start not in START_KINDS[1:]:
+            raise ConfigError(f"start: must be one of {START_KINDS[1:]}, got {self.start!r}")
         if self.clock == "lockstep" and whole_ratio(self.scenario.clock.dt, 1e-3) is None:
             raise ConfigError(
                 f"clock.dt: lockstep needs a whole number of milliseconds (time_boot_ms), got {self.scenario.clock.dt} s"
             )
         for vid in self.vehicle_ids:
             self.scenario.follower(vid)
-            if not 0 < self.base_port + vid < 65536:
-                raise ConfigError(f"base_port: {self.base_port} + vehicle id {vid} is not a UDP port")
+            if not 0 < self.bind_of(vid)[1] < 65536:
+                raise ConfigError(
+                    f"{'local_port' if self.ports == 'px4' else 'base_port'}: + vehicle id {vid} is not a UDP port"
+                )
 
 
 class ExitStatus(enum.Enum):
@@ -113,7 +155,13 @@ class Emulator:
         self.k = 0
         self._stop = False
         self.vehicles: list[VehicleEndpoint] = []
-        for vid in config.vehicle_ids:
+        self.ground_z = sc.sitl.ground_z if sc.sitl.ground else None
+        if self.ground_z is not None and not hasattr(plant, "restart"):
+            print("fomuav sitl: this plant cannot restart a vehicle at rest: no ground contact", flush=True)
+            self.ground_z = None
+        self.param_events: list[tuple[int, int, str, float]] = []  # (k, vehicle id, name, value)
+        boot = Mode.OFFBOARD if config.start == "armed" else Mode.HOLD
+        for row, vid in enumerate(config.vehicle_ids):
             veh = sc.vehicle_of(vid)
             params = VehicleParams(
                 vehicle_id=vid,
@@ -124,18 +172,26 @@ class Emulator:
                 home=sc.sitl.home,
                 epoch_us=LOCKSTEP_EPOCH_US,
                 lockstep=self.lockstep,
+                alpha=sc.model.alpha,
+                boot_mode=boot,
+                offboard_timeout=veh.setpoint_timeout,
+                ground_z=self.ground_z,
+                autopilot=sc.autopilot,
+                controller=sc.controller,
             )
             ep = MavlinkEndpoint(
                 params.system_id,
                 1,
-                bind=(config.host, config.base_port + vid),
-                remotes=config.outs,
+                bind=config.bind_of(vid),
+                remotes=config.remotes_of(vid),
                 peer_timeout=sc.sitl.peer_timeout,
                 signing_key=config.signing_key,
                 tlog=TlogWriter(Path(config.log_dir) / f"vehicle_{vid}.tlog"),
                 clock_us=self._clock_us,
             )
-            self.vehicles.append(VehicleEndpoint(params, ep))
+            vehicle = VehicleEndpoint(params, ep, self._plant_access(row))
+            vehicle.on_param_set = lambda name, value, vid=vid: self.param_events.append((self.k, vid, name, value))
+            self.vehicles.append(vehicle)
         # lockstep: simulated time stands still while a vehicle waits, so the failsafe needs a
         # wall-clock timeout, longer than setpoint_timeout (a loaded machine stalls processes)
         timeouts = [
@@ -144,6 +200,22 @@ class Emulator:
         ]
         self.clock: Clock = make_clock(config.clock, self.dt, timeouts)
         self.recorder = Recorder(len(self.vehicles), config.steps, self.dt)
+        self._steps = config.steps if config.steps > 0 else math.inf
+        self._x_prev: np.ndarray | None = None
+        self._xdot = np.zeros((len(self.vehicles), 3))
+        self._contact = np.zeros(len(self.vehicles), dtype=bool)
+
+    def _plant_access(self, row: int) -> PlantAccess | None:
+        """Live plant parameters of process row ``row`` (the FMU plant refuses: its parameters
+        are fixed at instantiation)."""
+        plant = self.plant
+        if not hasattr(plant, "set_parameter"):
+            return None
+
+        return PlantAccess(
+            get=lambda name, axis: plant.parameter(row, name, axis),
+            set=lambda name, axis, value: plant.set_parameter(row, name, value, axis),
+        )
 
     # ----------------------------------------------------------------- clocks
 
@@ -203,6 +275,8 @@ class Emulator:
             u_applied=u_applied[row],
             armed=link.armed,
             failsafe=link.failsafe,
+            xdot=self._xdot[row],
+            contact=bool(self._contact[row]),
         )
 
     def _enter_step(self, out, now: float) -> None:
@@ -212,6 +286,7 @@ class Emulator:
 
     def _loop(self, wake_r: socket.socket) -> None:
         out = self.plant.reset()
+        self._x_prev = out.x.copy()
         self.recorder.initial(out)
         now = time.monotonic()
         self._enter_step(out, now)
@@ -221,6 +296,10 @@ class Emulator:
         started = False
         next_housekeeping = now
         resend = self.cfg.resend_interval
+        steps = self._steps
+        if self.cfg.start == "boot":
+            started = True
+            clock.start(now)
         while not self._stop:
             deadline = min(self._last_send + resend, next_housekeeping)
             if started and self.k < steps:
@@ -242,7 +321,7 @@ class Emulator:
                 for vehicle in vehicles:
                     vehicle.housekeeping(now)
                 next_housekeeping = now + 0.25
-            if not started and all(v.armed for v in vehicles):
+            if not started and all(v.armed for v in vehicles) and vehicles:
                 started = True
                 clock.start(now)
                 for vehicle in vehicles:
@@ -270,9 +349,32 @@ class Emulator:
             armed[row] = link.armed
             u[row] = link.command_force()
         out = self.plant.step(u, k)
+        if self.ground_z is not None:
+            out = self._ground(out)
+        x_prev = self._x_prev if self._x_prev is not None else out.x
+        self._xdot = (out.x - x_prev) / self.dt
+        self._x_prev = out.x.copy()
         self.recorder.step(k, u, out, fs, armed)
         self.k = k + 1
         return out
+
+    def _ground(self, out):
+        """Vehicles below the ground plane back onto it, at rest (see the module docstring)."""
+        below = out.x[:, 2] < self.ground_z
+        if not below.any():
+            self._contact[:] = False
+            return out
+        x = out.x.copy()
+        v = out.v.copy()
+        rows = np.flatnonzero(below)
+        for r in rows:
+            if self._contact[r] and self._x_prev is not None:  # resting: friction holds x, y
+                x[r, :2] = self._x_prev[r, :2]
+            x[r, 2] = self.ground_z
+            v[r] = 0.0
+        self.plant.restart(rows, x[rows], v[rows])
+        self._contact[:] = below
+        return replace(out, x=x, v=v)
 
     # ----------------------------------------------------------------- outputs
 
@@ -283,7 +385,18 @@ class Emulator:
         return {
             "vehicle_id": link.p.vehicle_id,
             "system_id": link.p.system_id,
-            "port": self.cfg.base_port + link.p.vehicle_id,
+            "port": self.cfg.bind_of(link.p.vehicle_id)[1],
+            "ports": self.cfg.ports,
+            "remotes": [f"{h}:{p}" for h, p in self.cfg.remotes_of(link.p.vehicle_id)],
+            "mode": link.flight.mode.name,
+            "armed": link.armed,
+            "command_results": dict(sorted(link.command_results.items())),
+            "params_refused": dict(sorted(link.params.refused.items())),
+            "param_count": len(link.params),
+            "param_events": [[k, name, value] for k, name, value in link.param_events],
+            "auto_disarms": link.flight.auto_disarms,
+            "mode_changes": link.flight.mode_changes,
+            "mission_uploads": link.mission.uploads,
             "clock": self.cfg.clock,
             "steps_done": self.k,
             "steps": self.cfg.steps,
@@ -310,4 +423,4 @@ class Emulator:
         """Write every vehicle's npz and JSON summary (again: the newest state wins)."""
         log_dir = Path(self.cfg.log_dir)
         for row, link in enumerate(self.vehicles):
-            self.recorder.write(log_dir, row, link.p.vehicle_id, self.summary(row))
+            self.recorder.write(log_dir, row, link.p.vehicle_id, self.summary(row), link.param_events)

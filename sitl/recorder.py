@@ -15,6 +15,9 @@
  failsafe       (K,)         bool, step taken in failsafe
  armed          (K,)         bool
  dt             ()           control step, s
+ param_k        (P,)         step from which each PARAM_SET on the vehicle took effect
+ param_name     (P,)         its name (str)
+ param_value    (P,)         the value stored
 =============  ===========  ==================================================================
 
 ``vehicle_<i>_summary.json``: counters (see :meth:`Recorder.write`).
@@ -32,9 +35,11 @@ __all__ = ["Recorder"]
 
 
 class Recorder:
-    """Preallocated storage for ``n`` vehicles over at most ``steps`` control steps."""
+    """Storage for ``n`` vehicles, preallocated for ``steps`` control steps (0: unknown; it grows
+    by doubling either way)."""
 
     def __init__(self, n: int, steps: int, dt: float):
+        steps = steps if steps > 0 else 1024
         self.n, self.steps, self.dt = n, steps, dt
         self.K = 0
         self.t = np.zeros(steps + 1)
@@ -52,8 +57,28 @@ class Recorder:
         self.t[0] = 0.0
         self.x[:, 0], self.v[:, 0], self.m_true[:, 0] = out.x, out.v, out.m_true
 
+    def _grow(self) -> None:
+        new = 2 * self.steps
+        for name in ("t", "x", "v", "m_true"):
+            old = getattr(self, name)
+            arr = np.zeros(old.shape[:-2] + (new + 1, 3) if old.ndim == 3 else old.shape[:-1] + (new + 1,), old.dtype)
+            if old.ndim == 3:
+                arr[:, : old.shape[1]] = old
+            else:
+                arr[..., : old.shape[-1]] = old
+            setattr(self, name, arr)
+        for name in ("u_c", "u_applied", "saturated", "failsafe", "armed"):
+            old = getattr(self, name)
+            shape = (self.n, new, 3) if old.ndim == 3 else (self.n, new)
+            arr = np.zeros(shape, old.dtype)
+            arr[:, : old.shape[1]] = old
+            setattr(self, name, arr)
+        self.steps = new
+
     def step(self, k: int, u_c: np.ndarray, out, failsafe, armed) -> None:
         """Record the step k -> k+1: command ``u_c`` (n, 3) and the plant output at k + 1."""
+        if k >= self.steps:
+            self._grow()
         self.u_c[:, k] = u_c
         self.u_applied[:, k] = out.u_applied
         self.saturated[:, k] = out.saturated
@@ -63,7 +88,7 @@ class Recorder:
         self.x[:, k + 1], self.v[:, k + 1], self.m_true[:, k + 1] = out.x, out.v, out.m_true
         self.K = k + 1
 
-    def write(self, log_dir: Path, row: int, vehicle_id: int, summary: dict) -> None:
+    def write(self, log_dir: Path, row: int, vehicle_id: int, summary: dict, param_events=()) -> None:
         """Write ``vehicle_<id>.npz`` and ``vehicle_<id>_summary.json`` for process row ``row``
         (atomically: temporary file then rename)."""
         K = self.K
@@ -79,6 +104,9 @@ class Recorder:
             failsafe=self.failsafe[row, :K],
             armed=self.armed[row, :K],
             dt=np.float64(self.dt),
+            param_k=np.array([e[0] for e in param_events], dtype=np.int64),
+            param_name=np.array([e[1] for e in param_events], dtype=str),
+            param_value=np.array([e[2] for e in param_events], dtype=np.float64),
         )
         npz = log_dir / f"vehicle_{vehicle_id}.npz"
         tmp = log_dir / f".vehicle_{vehicle_id}.npz.tmp"

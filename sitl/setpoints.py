@@ -16,6 +16,17 @@ Two messages are accepted (SPEC section 5):
 The wire carries float32; the float64 values used here are exactly those float32 values, so the
 result equals :func:`fomuav_link.transport.wire.setpoint_roundtrip` of what the sender meant.
 
+Position, velocity and acceleration setpoints (any PX4-valid ``type_mask`` without the FORCE
+bit, frames LOCAL_NED and BODY_NED -- yaw is always 0 here, so BODY_NED velocity is LOCAL_NED's
+and its position is ignored, as PX4 -- and SET_POSITION_TARGET_GLOBAL_INT in the GLOBAL_INT,
+GLOBAL_RELATIVE_ALT_INT and GLOBAL_TERRAIN_ALT_INT frames) are decoded by
+:meth:`SetpointDecoder.tracking` into a
+:class:`~fomuav_link.control.autopilot.TrackingSetpoint` the onboard autopilot flies; an
+acceleration-only setpoint keeps the direct path above (bit-identical for the controllers). A
+NaN in a used field means "unused" (MAVLink); a mask that uses nothing but yaw is
+``unsupported_mask``; positions beyond 1e6 m or velocities/accelerations beyond 100 are
+``out_of_range``.
+
 Refusals are returned as a reason string (counted by the vehicle): ``bad_frame``,
 ``unsupported_mask``, ``non_finite`` (NaN/Inf in a used field), ``out_of_range`` (``|u_c| >``
 :data:`MAX_FORCE_N`, thrust outside [0, 1], quaternion norm outside [0.5, 2]).
@@ -27,7 +38,10 @@ import math
 
 import numpy as np
 
+from fomuav_link.control.autopilot import TrackingSetpoint
 from fomuav_link.transport import wire
+
+from .telemetry import local_from_global
 
 __all__ = [
     "MAX_FORCE_N",
@@ -43,6 +57,10 @@ FORCE_SET = wire.TYPEMASK_FORCE_SET
 ACCEL_IGNORE_MASK = wire.TYPEMASK_ACCEL_IGNORE
 ATTITUDE_IGNORE_MASK = wire.ATTITUDE_TYPEMASK_THROTTLE_ATTITUDE_IGNORE
 MAV_FRAME_LOCAL_NED = wire.MAV_FRAME_LOCAL_NED
+MAV_FRAME_BODY_NED = wire.MAV_FRAME_BODY_NED
+GLOBAL_FRAMES = wire.MAV_FRAMES_GLOBAL_INT
+_POS, _VEL, _ACC = wire.TYPEMASK_POS_AXES, wire.TYPEMASK_VEL_AXES, wire.TYPEMASK_ACC_AXES
+_POS_VEL_IGNORE = sum(_POS) + sum(_VEL)
 
 
 class SetpointDecoder:
@@ -59,8 +77,50 @@ class SetpointDecoder:
         self.g = float(g)
         self.max_thrust = float(max_thrust)
 
+    def is_direct(self, msg) -> bool:
+        """Whether a SET_POSITION_TARGET_LOCAL_NED goes straight to the plant: a force (FORCE
+        bit), or an acceleration with position and velocity unused."""
+        mask = msg.type_mask
+        return bool(mask & FORCE_SET) or (mask & _POS_VEL_IGNORE == _POS_VEL_IGNORE and not mask & ACCEL_IGNORE_MASK)
+
+    def tracking(self, msg, home: tuple[float, float, float] | None = None):
+        """``(TrackingSetpoint NEU, None)`` or ``(None, reason)`` for a position / velocity /
+        acceleration setpoint (SET_POSITION_TARGET_LOCAL_NED, or _GLOBAL_INT with ``home``)."""
+        mask = int(msg.type_mask)
+        frame = msg.coordinate_frame
+        if home is None:
+            if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_NED):
+                return None, "bad_frame"
+            pos_ned = [float(msg.x), float(msg.y), float(msg.z)]
+        else:
+            if frame not in GLOBAL_FRAMES:
+                return None, "bad_frame"
+            lat, lon, alt = msg.lat_int * 1e-7, msg.lon_int * 1e-7, float(msg.alt)
+            if frame == 5:  # AMSL
+                alt -= home[2]
+            n, e = local_from_global(lat, lon, home)
+            pos_ned = [n, e, -alt]
+        body = frame == MAV_FRAME_BODY_NED
+        vals = {
+            "pos": [math.nan if (mask & b or body) else c for b, c in zip(_POS, pos_ned)],
+            "vel": [math.nan if mask & b else float(c) for b, c in zip(_VEL, (msg.vx, msg.vy, msg.vz))],
+            "acc": [math.nan if mask & b else float(c) for b, c in zip(_ACC, (msg.afx, msg.afy, msg.afz))],
+        }
+        if all(mask & b for b in (*_POS, *_VEL, *_ACC)):
+            return None, "unsupported_mask"  # yaw / yaw rate alone: PX4 calls it invalid
+        used = [c for v in vals.values() for c in v if not math.isnan(c)]
+        if not used or any(math.isinf(c) for c in used):
+            return None, "non_finite"
+        limits = {"pos": 1e6, "vel": 100.0, "acc": 100.0}
+        for key, vec in vals.items():
+            if any(abs(c) > limits[key] for c in vec if not math.isnan(c)):
+                return None, "out_of_range"
+        flip = np.array([1.0, 1.0, -1.0])
+        sp = TrackingSetpoint(np.array(vals["pos"]) * flip, np.array(vals["vel"]) * flip, np.array(vals["acc"]) * flip)
+        return sp, None
+
     def position_target(self, msg) -> tuple[np.ndarray | None, str | None]:
-        """``(u_c, None)`` or ``(None, reason)`` for a SET_POSITION_TARGET_LOCAL_NED."""
+        """``(u_c, None)`` or ``(None, reason)`` for a direct SET_POSITION_TARGET_LOCAL_NED."""
         if msg.coordinate_frame != MAV_FRAME_LOCAL_NED:
             return None, "bad_frame"
         if msg.type_mask & ACCEL_IGNORE_MASK:

@@ -1,34 +1,27 @@
-"""What a SITL vehicle says about itself: HEARTBEAT modes, telemetry streams and their rates.
+"""What a SITL vehicle says about itself: telemetry streams, their rates, and small encoders.
 
-HEARTBEAT: ``type`` MAV_TYPE_QUADROTOR (2), ``autopilot`` MAV_AUTOPILOT_PX4 (12) so that ground
-stations and MAVSDK decode the flight mode from ``custom_mode`` with PX4's encoding
-(``main_mode << 16 | sub_mode << 24``):
-
-===========================  ==========  ==============================================
- ``custom_mode``              value       meaning
-===========================  ==========  ==============================================
- :data:`CUSTOM_MODE_OFFBOARD` 393216      PX4 OFFBOARD (main 6): normal, setpoints in control
- :data:`CUSTOM_MODE_FAILSAFE` 50593792    PX4 AUTO.LOITER "Hold" (main 4, sub 3): failsafe,
-                                          hover thrust ``m_u g e3`` (no valid setpoint in time)
-===========================  ==========  ==============================================
-
-``base_mode`` = CUSTOM_MODE_ENABLED | GUIDED_ENABLED, plus SAFETY_ARMED (128) when armed;
-``system_status`` STANDBY (disarmed), ACTIVE (armed) or CRITICAL (failsafe).
-
-Streams and default intervals (changed with MAV_CMD_SET_MESSAGE_INTERVAL; intervals are rounded
-to whole control steps and counted in simulated time, phase-locked to ``k = 0``):
+HEARTBEAT fields and PX4 modes are in :mod:`.modes`. Streams and default intervals (changed with
+MAV_CMD_SET_MESSAGE_INTERVAL; intervals are rounded to whole control steps and counted in
+simulated time, phase-locked to ``k = 0``):
 
 =====================  ======  ============================================================
  stream                 id      default
 =====================  ======  ============================================================
  HEARTBEAT              0       1 s
- SYS_STATUS             1       1 s (``errors_comm`` = messages rejected so far, saturated)
+ SYS_STATUS             1       1 s (sensors, PREARM_CHECK, battery, ``errors_comm``)
  SYSTEM_TIME            2       1 s (time_unix_usec = epoch + simulated time)
+ GPS_RAW_INT            24      0.2 s (fix 3D, 10 satellites, eph 70, epv 110, as PX4 SITL)
  ATTITUDE               30      every step (roll/pitch of the applied thrust direction, yaw 0)
- LOCAL_POSITION_NED     32      every step (x and the a-order velocity v, NED, float32)
- GLOBAL_POSITION_INT    33      0.1 s (flat-earth offset of x from the home position)
- EXTENDED_SYS_STATE     245     1 s (ON_GROUND when disarmed, IN_AIR when armed)
+ DEBUG_VECT ``v_alpha`` 250     every step: the a-order velocity ``D^a x`` (m/s^a, NED,
+                                float32), just before LOCAL_POSITION_NED in the same datagram
+                                (what the containment controllers read)
+ LOCAL_POSITION_NED     32      every step: ``x`` (m) and ``vx..vz`` = dx/dt (m/s, backward
+                                difference over the step), NED, float32
+ GLOBAL_POSITION_INT    33      0.1 s (flat-earth offset of x from ``sitl.home``; dx/dt)
+ EXTENDED_SYS_STATE     245     0.5 s (landed state)
  HOME_POSITION          242     1 s
+ BATTERY_STATUS         147     1 s (:class:`Battery`)
+ MISSION_CURRENT        42      1 s
  NAMED_VALUE_FLOAT      251     every step, name ``m_true``: true total mass, kg
 =====================  ======  ============================================================
 
@@ -46,43 +39,45 @@ import numpy as np
 
 from fomuav_link.transport import mavlink_codec as codec
 
+from .modes import Mode
+
 __all__ = [
     "CUSTOM_MODE_OFFBOARD",
     "CUSTOM_MODE_FAILSAFE",
-    "MAV_TYPE_QUADROTOR",
-    "MAV_AUTOPILOT_PX4",
     "DEFAULT_INTERVALS_S",
     "EARTH_RADIUS_M",
+    "V_ALPHA_NAME",
     "VehicleSnapshot",
-    "heartbeat_fields",
+    "Battery",
     "attitude_from_force",
     "global_position",
+    "local_from_global",
 ]
 
-PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD, PX4_SUB_AUTO_LOITER = 4, 6, 3
-CUSTOM_MODE_OFFBOARD = PX4_MAIN_OFFBOARD << 16
-CUSTOM_MODE_FAILSAFE = (PX4_MAIN_AUTO << 16) | (PX4_SUB_AUTO_LOITER << 24)
-MAV_TYPE_QUADROTOR = 2
-MAV_AUTOPILOT_PX4 = 12
-_BASE_MODE = 1 | 8  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED
-_ARMED = 128
-_STANDBY, _ACTIVE, _CRITICAL = 3, 4, 5
+CUSTOM_MODE_OFFBOARD = Mode.OFFBOARD.custom_mode
+CUSTOM_MODE_FAILSAFE = Mode.HOLD.custom_mode  # the offboard-loss failsafe holds position in HOLD
+V_ALPHA_NAME = b"v_alpha"
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius, for the flat-earth GLOBAL_POSITION_INT
 
 MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_GLOBAL_POSITION_INT = 0, 1, 33
 MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE = 242, 245
-MSG_AUTOPILOT_VERSION = 148
+MSG_AUTOPILOT_VERSION, MSG_PROTOCOL_VERSION = 148, 300
+MSG_GPS_RAW_INT, MSG_BATTERY_STATUS, MSG_MISSION_CURRENT = 24, 147, 42
 
 #: stream message id -> default interval, s (0 = every control step)
 DEFAULT_INTERVALS_S: dict[int, float] = {
     MSG_HEARTBEAT: 1.0,
     MSG_SYS_STATUS: 1.0,
     codec.MSG_SYSTEM_TIME: 1.0,
+    MSG_GPS_RAW_INT: 0.2,
     codec.MSG_ATTITUDE: 0.0,
+    codec.MSG_DEBUG_VECT: 0.0,
     codec.MSG_LOCAL_POSITION_NED: 0.0,
     MSG_GLOBAL_POSITION_INT: 0.1,
-    MSG_EXTENDED_SYS_STATE: 1.0,
+    MSG_EXTENDED_SYS_STATE: 0.5,
     MSG_HOME_POSITION: 1.0,
+    MSG_BATTERY_STATUS: 1.0,
+    MSG_MISSION_CURRENT: 1.0,
     codec.MSG_NAMED_VALUE_FLOAT: 0.0,
 }
 
@@ -90,7 +85,9 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
 @dataclass(frozen=True)
 class VehicleSnapshot:
     """One vehicle at control step ``k``: position ``x`` (3,) m and a-order velocity ``v`` (3,)
-    m/s^a NEU, true mass ``m_true`` kg, applied force ``u_applied`` (3,) N NEU, flags."""
+    m/s^a NEU, true mass ``m_true`` kg, applied force ``u_applied`` (3,) N NEU, flags; ``xdot``
+    (3,) m/s the physical velocity (backward difference over the last step; None = zeros) and
+    ``contact`` (the vehicle ended the step resting on the ground)."""
 
     k: int
     time_boot_ms: int
@@ -100,14 +97,43 @@ class VehicleSnapshot:
     u_applied: np.ndarray
     armed: bool
     failsafe: bool
+    xdot: np.ndarray | None = None
+    contact: bool = False
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """dx/dt (3,) m/s NEU."""
+        return np.zeros(3) if self.xdot is None else self.xdot
 
 
-def heartbeat_fields(armed: bool, failsafe: bool) -> tuple[int, int, int, int, int, int]:
-    """HEARTBEAT (type, autopilot, base_mode, custom_mode, system_status, mavlink_version)."""
-    base = _BASE_MODE | (_ARMED if armed else 0)
-    custom = CUSTOM_MODE_FAILSAFE if failsafe else CUSTOM_MODE_OFFBOARD
-    status = _CRITICAL if failsafe else (_ACTIVE if armed else _STANDBY)
-    return MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base, custom, status, 3
+class Battery:
+    """A simple battery (documented model, not an electrochemical one): ``cells`` LiPo cells of
+    ``capacity_mah``; current ``idle_a + a_per_n * |u_applied|`` A while armed (rotor power grows
+    with thrust), 0 disarmed; cell voltage ``3.5 + 0.7 * remaining`` V (4.2 V full, 3.5 V
+    empty). Integrated once per control step of ``dt`` s."""
+
+    def __init__(
+        self, dt: float, cells: int = 4, capacity_mah: float = 5000.0, idle_a: float = 0.5, a_per_n: float = 1.0
+    ):
+        self.dt, self.cells, self.capacity_mah = dt, cells, capacity_mah
+        self.idle_a, self.a_per_n = idle_a, a_per_n
+        self.consumed_mah = 0.0
+        self.current_a = 0.0
+
+    def step(self, armed: bool, u_applied) -> None:
+        u = np.asarray(u_applied, dtype=float)
+        self.current_a = self.idle_a + self.a_per_n * float(np.sqrt(u @ u)) if armed else 0.0
+        self.consumed_mah += self.current_a * self.dt / 3.6
+
+    @property
+    def remaining(self) -> float:
+        """Fraction 0..1."""
+        return max(0.0, 1.0 - self.consumed_mah / self.capacity_mah)
+
+    @property
+    def voltage(self) -> float:
+        """Pack voltage, V."""
+        return self.cells * (3.5 + 0.7 * self.remaining)
 
 
 def attitude_from_force(u_neu) -> tuple[float, float]:
@@ -122,6 +148,15 @@ def attitude_from_force(u_neu) -> tuple[float, float]:
     roll = math.asin(max(-1.0, min(1.0, dy)))
     pitch = math.atan2(-dx, -dz)
     return roll, pitch
+
+
+def local_from_global(lat: float, lon: float, home: tuple[float, float, float]) -> tuple[float, float]:
+    """(north, east) m of (``lat``, ``lon``) deg around ``home``: the inverse of the flat earth of
+    :func:`global_position`."""
+    lat0, lon0, _ = home
+    north = math.radians(lat - lat0) * EARTH_RADIUS_M
+    east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+    return north, east
 
 
 def global_position(x_neu, v_neu, home: tuple[float, float, float]) -> tuple[int, int, int, int, int, int, int]:

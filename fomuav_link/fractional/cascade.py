@@ -81,8 +81,8 @@ class RLCascade:
             self._hist, w0 = make_rl_history("trapezoid", self.order, self.dt, (2, self._P1), self.memory, tol, horizon)
             self._w0a, self._w0b = float(w0[0]), float(w0[1])
         self._fast = isinstance(self._hist, SOEHistory) and self._hist.n_near > 1
-        self._y0f = self.y0.reshape(-1)
-        self._z0f = self.z0.reshape(-1)
+        self._y0f = self.y0.reshape(-1).copy()
+        self._z0f = self.z0.reshape(-1).copy()
         self.reset()
 
     @property
@@ -109,6 +109,8 @@ class RLCascade:
         """Back to ``t = 0``: ``y = y0``, ``z = z0``, no history."""
         P1 = self._P1
         self._n = 0
+        self._y0f[...] = self.y0.reshape(-1)  # restart() may have moved them
+        self._z0f[...] = self.z0.reshape(-1)
         self._y = self._y0f.copy()
         self._z = self._z0f.copy()
         self._f_last: np.ndarray | None = None  # the last f_end (RLIntegral's "last" of Iy)
@@ -231,6 +233,38 @@ class RLCascade:
             sz[...] = sz + (self._w0a * y + self._w0b * y_new)
             np.copyto(z, self._z0f + sz)
             np.copyto(y, y_new)
+
+    def restart(self, entries: np.ndarray, y: np.ndarray, z: np.ndarray) -> None:
+        """Restart the flattened sample ``entries`` (int array) at the current time from ``y``,
+        ``z`` (same length): their history is forgotten and their initial values become ``y``,
+        ``z``, i.e. from now on ``y = y + I^b[f]`` and ``z = z + I^b[y]`` with the integrals
+        taken from now (Caputo from a new initial time). Other entries are untouched."""
+        entries = np.asarray(entries, dtype=np.intp)
+        y = np.asarray(y, dtype=float).reshape(-1)
+        z = np.asarray(z, dtype=float).reshape(-1)
+        if entries.shape != y.shape or entries.shape != z.shape:
+            raise ConfigError(
+                f"restart: entries, y and z must have the same length, got {entries.shape}, {y.shape}, {z.shape}"
+            )
+        self._y0f[entries] = y
+        self._z0f[entries] = z
+        self._y[entries] = y
+        self._z[entries] = z
+        if self._f_last is not None:
+            self._f_last[entries] = 0.0
+        self._sums[:, entries] = 0.0
+        if self._hist is not None:
+            self._hist.forget(np.concatenate((entries, entries + self._P1)))
+
+    @property
+    def initial_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current initial values ``(y0, z0)`` (moved by :meth:`restart`), copies, ``shape``."""
+        return self._y0f.reshape(self.shape).copy(), self._z0f.reshape(self.shape).copy()
+
+    def set_initial_values(self, y0: np.ndarray, z0: np.ndarray) -> None:
+        """Set the initial values (as :attr:`initial_values` returned them; state restore)."""
+        self._y0f[...] = np.asarray(y0, dtype=float).reshape(-1)
+        self._z0f[...] = np.asarray(z0, dtype=float).reshape(-1)
 
     # ------------------------------------------------------------------ states
 

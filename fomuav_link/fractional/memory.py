@@ -159,6 +159,11 @@ class History:
     def reset(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def forget(self, columns: np.ndarray) -> None:  # pragma: no cover - interface
+        """Zero every stored record of the flattened sample ``columns`` (int array): from now on
+        those entries behave as if their integrand had been 0 over the whole past."""
+        raise NotImplementedError
+
     def get_state(self) -> dict:  # pragma: no cover - interface
         raise NotImplementedError
 
@@ -253,6 +258,9 @@ class FullHistory(History):
 
     def commit_slot(self) -> None:
         self._n += 1
+
+    def forget(self, columns: np.ndarray) -> None:
+        self._rec[:, columns, :] = 0.0
 
     def get_state(self) -> dict:
         rec = self._rec[..., : self._n].reshape((self._C,) + self._shape + (self._n,))
@@ -401,6 +409,10 @@ class SOEHistory(History):
         if M:
             self._pos -= 1
         self._n += 1
+
+    def forget(self, columns: np.ndarray) -> None:
+        self._buf[:, :, columns] = 0.0
+        self._work[:, columns] = 0.0
 
     def get_state(self) -> dict:
         M = self._M

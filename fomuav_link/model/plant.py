@@ -50,7 +50,20 @@ from .actuator import Actuator
 from .payload import PayloadSchedule
 from .signals import SinusoidSignal
 
-__all__ = ["Plant", "PlantParams", "PlantOutput", "FractionalPlant", "hover_force", "check_command"]
+__all__ = ["Plant", "PlantParams", "PlantOutput", "FractionalPlant", "hover_force", "check_command", "LIVE_PARAMETERS"]
+
+#: Plant parameters a running plant can change (:meth:`FractionalPlant.set_parameter`), with
+#: whether they are per axis: ``payload`` kg (replaces the schedule from then on),
+#: ``effectiveness`` (0, 1] (diagonal of G), ``bias_scale`` / ``disturbance_scale`` >= 0 (factors
+#: on every amplitude of f(t) / d(t), per axis), ``lower`` / ``upper`` N (saturation bounds).
+LIVE_PARAMETERS: dict[str, bool] = {
+    "payload": False,
+    "effectiveness": True,
+    "bias_scale": True,
+    "disturbance_scale": True,
+    "lower": True,
+    "upper": True,
+}
 
 
 @dataclass(frozen=True)
@@ -130,7 +143,10 @@ class Plant(Protocol):
 
     :class:`FractionalPlant` (Python) and ``fomuav_link.fmu.plant.FMUPlant`` (any FMU with the
     plant's ports, through fmpy) provide it; ``fomuav_link.sitl.plants.make_plant`` picks one.
-    A plant that holds resources also has ``close()``.
+    A plant that holds resources also has ``close()``. Optional, for the SITL vehicles (the
+    Python plant has them, the FMU plant not: its parameters are fixed at instantiation):
+    ``set_parameter(row, name, value, axis)`` / ``parameter(row, name, axis)`` (live
+    parameters, :data:`LIVE_PARAMETERS`) and ``restart(rows, x, v)`` (ground contact).
     """
 
     n: int
@@ -226,6 +242,18 @@ class FractionalPlant:
         self._signals = SinusoidSignal.stack(params.actuator.bias, params.disturbance)  # f and d in one call
         self._new_integrals()
         self._k = 0
+        act = params.actuator
+        self._live_defaults = (act.effectiveness.copy(), act.lower.copy(), act.upper.copy())
+        self._clear_live()
+
+    def _clear_live(self) -> None:
+        n = self.params.n
+        act = self.params.actuator
+        eff, lower, upper = self._live_defaults
+        act.effectiveness[...], act.lower[...], act.upper[...] = eff, lower, upper
+        self._payload_override = np.full(n, np.nan)  # NaN: the schedule
+        self._scale = np.ones((2 * n, 3))  # rows of f (bias) then d (disturbance)
+        self._scaled = False
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> FractionalPlant:
@@ -271,6 +299,7 @@ class FractionalPlant:
         """Back to the initial state; the output at ``k = 0``."""
         self._cascade.reset()
         self._k = 0
+        self._clear_live()
         return PlantOutput(
             k=0,
             t=0.0,
@@ -291,9 +320,13 @@ class FractionalPlant:
         j0 = k * self.substeps
         ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
         fd = self._signals.values(ts)  # (substeps + 1, 2n, 3): f(t) rows, then d(t) rows
+        if self._scaled:
+            fd = fd * self._scale
         n = p.n
         act = p.actuator.apply_with_bias(u_c, fd[:, :n])
         m = p.payload.total_mass_grid(ts)
+        if self._overridden:
+            m = np.where(np.isnan(self._payload_override), m, p.m_u + self._payload_override)
         acc = (act.u + fd[:, n:]) / m[..., None]  # (substeps + 1, n, 3), every substep end
         acc[..., 2] -= p.g
         v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order
@@ -313,11 +346,80 @@ class FractionalPlant:
             saturated=act.saturated[-1].copy(),
         )
 
+    @property
+    def _overridden(self) -> bool:
+        return not bool(np.isnan(self._payload_override).all())
+
+    def set_parameter(self, row: int, name: str, value: float, axis: int | None = None) -> None:
+        """Change plant parameter ``name`` (:data:`LIVE_PARAMETERS`) of vehicle ``row`` (0..n-1)
+        to ``value``; ``axis`` 0..2 for per-axis parameters. Takes effect from the next
+        :meth:`step` (the step from the current ``k``), for every substep of it. ConfigError
+        naming the argument when the name, row, axis or value is out of bounds (nothing changes)."""
+        if name not in LIVE_PARAMETERS:
+            raise ConfigError(f"name: not a live plant parameter: {name!r} (known: {sorted(LIVE_PARAMETERS)})")
+        if not 0 <= int(row) < self.n:
+            raise ConfigError(f"row: must be in 0..{self.n - 1}, got {row}")
+        if LIVE_PARAMETERS[name] != (axis is not None) or (axis is not None and axis not in (0, 1, 2)):
+            raise ConfigError(
+                f"axis: {name} needs {'an axis 0..2' if LIVE_PARAMETERS[name] else 'no axis'}, got {axis!r}"
+            )
+        value = float(value)
+        act = self.params.actuator
+        if not math.isfinite(value):
+            raise ConfigError(f"value: {name} must be finite, got {value}")
+        if name == "payload":
+            if value < 0:
+                raise ConfigError(f"value: payload must be >= 0 kg, got {value}")
+            self._payload_override[row] = value
+        elif name == "effectiveness":
+            if not 0 < value <= 1:
+                raise ConfigError(f"value: effectiveness must lie in (0, 1], got {value}")
+            act.effectiveness[row, axis] = value
+        elif name in ("bias_scale", "disturbance_scale"):
+            if value < 0:
+                raise ConfigError(f"value: {name} must be >= 0, got {value}")
+            self._scale[row + (self.n if name == "disturbance_scale" else 0), axis] = value
+            self._scaled = not bool(np.all(self._scale == 1.0))
+        else:
+            lower = value if name == "lower" else act.lower[row, axis]
+            upper = value if name == "upper" else act.upper[row, axis]
+            if not lower < upper:
+                raise ConfigError(f"value: saturation needs lower < upper on axis {axis}, got {lower} >= {upper}")
+            (act.lower if name == "lower" else act.upper)[row, axis] = value
+
+    def parameter(self, row: int, name: str, axis: int | None = None) -> float:
+        """The current value of live parameter ``name`` of vehicle ``row`` (see :meth:`set_parameter`)."""
+        act = self.params.actuator
+        if name == "payload":
+            over = self._payload_override[row]
+            if not math.isnan(over):
+                return float(over)
+            return float(self.params.payload.mass(self._k * self.dt)[row])
+        if name == "effectiveness":
+            return float(act.effectiveness[row, axis])
+        if name in ("bias_scale", "disturbance_scale"):
+            return float(self._scale[row + (self.n if name == "disturbance_scale" else 0), axis])
+        if name in ("lower", "upper"):
+            return float((act.lower if name == "lower" else act.upper)[row, axis])
+        raise ConfigError(f"name: not a live plant parameter: {name!r} (known: {sorted(LIVE_PARAMETERS)})")
+
+    def restart(self, rows, x: np.ndarray, v: np.ndarray) -> None:
+        """Restart the motion of vehicles ``rows`` at the current step from position ``x`` (r, 3)
+        m and a-order velocity ``v`` (r, 3) m/s^a: their fractional memory is forgotten (a
+        Caputo process from a new initial time). Used for ground contact: a vehicle at rest on
+        the ground has no memory of its flight. Other vehicles are untouched."""
+        rows = np.asarray(rows, dtype=np.intp).reshape(-1)
+        if rows.size == 0:
+            return
+        entries = (rows[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+        self._cascade.restart(entries, np.asarray(v, dtype=float).reshape(-1), np.asarray(x, dtype=float).reshape(-1))
+
     def get_state(self) -> dict:
         """A snapshot (copies) from which :meth:`set_state` restores bit-identically: ``k``, ``x``,
         ``v`` and the states of the two integrals ``iv``, ``ix`` (``RLIntegral.get_state()`` format)."""
         iv, ix = self._cascade.integral_states()
-        return {"k": self._k, "x": self._cascade.z, "v": self._cascade.y, "iv": iv, "ix": ix}
+        v0, x0 = self._cascade.initial_values
+        return {"k": self._k, "x": self._cascade.z, "v": self._cascade.y, "iv": iv, "ix": ix, "x0": x0, "v0": v0}
 
     def set_state(self, state: dict) -> None:
         """Restore a snapshot taken by :meth:`get_state` of a plant with the same parameters."""
@@ -330,4 +432,6 @@ class FractionalPlant:
         if x.shape != self._shape or v.shape != self._shape:
             raise ConfigError(f"state: x and v must have shape {self._shape}, got {x.shape}, {v.shape}")
         self._cascade.set_integral_states(iv, ix, v, x)
+        if "x0" in state and "v0" in state:  # moved by restart()
+            self._cascade.set_initial_values(state["v0"], state["x0"])
         self._k = int(k)

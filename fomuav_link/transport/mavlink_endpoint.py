@@ -143,6 +143,7 @@ class MavlinkEndpoint:
         tlog: TlogWriter | None = None,
         clock_us: Callable[[], int] | None = None,
         rcvbuf: int = 1 << 21,
+        log_unsent: bool = False,
     ):
         if not 1 <= system_id <= 255:
             raise ConfigError(f"system_id must be 1..255, got {system_id}")
@@ -161,6 +162,8 @@ class MavlinkEndpoint:
         self.tlog = tlog
         self.clock_us = clock_us or (lambda: time.time_ns() // 1000)
         self.rcvbuf = rcvbuf
+        #: log what is sent even when nobody listens (a vehicle whose tlog must be complete)
+        self.log_unsent = log_unsent
         #: pymavlink protocol object: use its ``*_encode`` methods to build messages to :meth:`send`.
         self.mav = mavlink2.MAVLink(None, system_id, component_id)
         if signing_key is not None:
@@ -398,7 +401,7 @@ class MavlinkEndpoint:
             return
         sock = self._require()
         dests = (to,) if to is not None else self._dests
-        if not dests:
+        if not dests and not self.log_unsent:
             return
         stamp = self.clock_us()
         self.frames_out += len(frames)
@@ -416,7 +419,7 @@ class MavlinkEndpoint:
         (with no destination at all it is neither sent nor logged)."""
         sock = self._require()
         dests = (to,) if to is not None else self._dests
-        if not dests:  # nobody to talk to: nothing goes out, nothing is logged
+        if not dests and not self.log_unsent:  # nobody to talk to: nothing goes out, nothing is logged
             return buf
         if self.tlog is not None:
             self.tlog.write(self.clock_us(), buf)

@@ -54,7 +54,7 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
     out = tmp_path / "run"
     scenario = tmp_path / "example2.toml"  # Example 2 with a setpoint timeout a loaded machine cannot trip
     scenario.write_text(dump_scenario_toml(with_fields(load_scenario("example2"), vehicle={"setpoint_timeout": 5.0})))
-    sitl_port, zenoh_port = port_block(10), port_block(13)
+    sitl_port, zenoh_port = port_block(12), port_block(13)  # 10 followers and 2 leaders are vehicles
     cmd = [
         sys.executable,
         "-m",
@@ -80,7 +80,9 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
     for name in ("report.md", "metrics.json", "timeseries.npz", "scenario.toml", "processes.json"):
         assert (out / name).exists(), name
     assert len(list(out.glob("*.png"))) >= 4
-    assert len(list((out / "vehicles").glob("vehicle_*.tlog"))) == 10
+    assert sorted(p.name for p in (out / "vehicles").glob("vehicle_*.tlog")) == sorted(
+        f"vehicle_{i}.tlog" for i in range(12)
+    )  # followers and leaders (kinematic vehicles, sysid 11 and 12)
     got = np.load(out / "timeseries.npz")
     sc = apply_overrides(load_scenario("example2"), duration=0.5, switching="boundary")
     ref = simulate(sc, wire="mavlink")
@@ -102,6 +104,37 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
     assert SIGNALS_EVERY > 1 and sorted(s_seen) == ks and sorted(m_seen) == ks
     assert np.array_equal(np.array([s_seen[k] for k in ks]), ctl["s"][ks].astype(np.float32))
     assert np.array_equal(np.array([m_seen[k] for k in ks]), ctl["m_hat"][ks].astype(np.float32))
+    # the controller has its own identity (its vehicle's sysid, companion computer 191), 1 Hz HEARTBEAT
+    mlog = mavutil.mavlink_connection(str(out / "vehicles" / "vehicle_3.tlog"))
+    beats = []
+    while (m := mlog.recv_match(type="HEARTBEAT")) is not None:
+        if m.get_srcComponent() == 191:
+            beats.append(m.get_srcSystem())
+    assert beats and set(beats) == {4}
+    # a leader's tlog: its trajectory as LOCAL_POSITION_NED of system 11
+    lead = np.load(out / "signals" / "leader_10.npz")
+    mlog = mavutil.mavlink_connection(str(out / "vehicles" / "vehicle_10.tlog"))
+    lpn = {}
+    while (m := mlog.recv_match(type="LOCAL_POSITION_NED")) is not None:
+        assert m.get_srcSystem() == 11
+        lpn[m.time_boot_ms // 10] = (m.x, m.y, -m.z)
+    assert sorted(lpn) == list(range(51))
+    assert np.array_equal(np.array([lpn[k] for k in range(51)]), lead["x"].astype(np.float32))
+    # pymavlink's mavflighttime reads a follower's tlog (GPS_RAW_INT) and reports its flight time
+    tool = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pymavlink.tools.mavflighttime",
+            "--groundspeed",
+            "0.01",
+            str(out / "vehicles" / "vehicle_3.tlog"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert tool.returncode == 0 and "In air at" in tool.stdout and "Total time in air" in tool.stdout, tool.stdout
 
 
 @pytest.mark.slow

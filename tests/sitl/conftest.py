@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import sys
 from pathlib import Path
 
@@ -51,3 +52,18 @@ def vehicles(tmp_path):
         yield v
     finally:
         v.close()
+
+
+DEFAULT_PORTS_LOCK = "/tmp/fomuav-default-ports.lock"
+
+
+@pytest.fixture
+def default_ports():
+    """Exclusive use of PX4's fixed default ports (14540, 14550, 14580, 18570...) for the test:
+    other agents run tests on this machine concurrently (common.md)."""
+    with open(DEFAULT_PORTS_LOCK, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

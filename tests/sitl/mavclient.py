@@ -121,3 +121,15 @@ class Client:
         ack = self.command(target, 400, 1.0)
         assert ack.result == 0, ack
         return ack
+
+
+def wait_until(pred, timeout: float, what: str):
+    """Poll ``pred()`` every 50 ms until it is truthy (returned) or ``timeout`` s pass (AssertionError
+    naming ``what``): for clients with their own threads (MAVSDK), whose state we can only read."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = pred()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"no {what} within {timeout} s")

@@ -84,14 +84,16 @@ def make_datagram(category: str, mav, rng: random.Random) -> bytes:
         if rng.random() < 0.7:
             a = [0.0, 0.0, -20.0]
             a[rng.randrange(3)] = bad
-            return _spt(mav, mask=rng.choice([FORCE_SET, 0]), a=tuple(a))
+            return _spt(mav, mask=rng.choice([FORCE_SET, 63 | 1024 | 2048]), a=tuple(a))  # force or acceleration
         if rng.random() < 0.5:
             q = [1.0, 0.0, 0.0, 0.0]
             q[rng.randrange(4)] = bad
             return _pack(mav, mav.set_attitude_target_encode(0, 1, 1, 7, q, 0, 0, 0, 0.5))
-        cmd = rng.choice([400, 511, 512, 520, 176])  # commands we handle, with a non-finite parameter
+        # commands we handle with a non-finite value where they need a number (param1; NaN in a
+        # parameter a command does not use means "unused", as MAVLink says and MAVSDK sends)
+        cmd = rng.choice([400, 511, 512, 176])
         params = [0.0] * 7
-        params[rng.randrange(2)] = bad
+        params[0] = bad
         return _pack(mav, mav.command_long_encode(1, 1, cmd, 0, *params))
     if category == "out_of_range":
         r = rng.random()
@@ -103,7 +105,7 @@ def make_datagram(category: str, mav, rng: random.Random) -> bytes:
     if category == "wrong_step":
         return _spt(mav, ms=10 * rng.randrange(1, 10_000))
     if category == "ignored":  # valid MAVLink the vehicle does not act on: counted, not refused
-        return _pack(mav, mav.param_request_list_encode(1, 1))
+        return _pack(mav, mav.request_data_stream_encode(1, 1, 0, 4, 1))  # PX4 ignores it too
     raise AssertionError(category)
 
 
@@ -160,7 +162,7 @@ def test_fuzz_counts_by_category_and_survives(tmp_path, vehicles):
     summary = json.loads((logs / "vehicle_0_summary.json").read_text())
     expected = {c: n for c, n in sent.items() if c != "ignored"}
     assert summary["rejected"] == expected
-    assert summary["ignored"].get("PARAM_REQUEST_LIST", 0) == sent["ignored"]
+    assert summary["ignored"].get("REQUEST_DATA_STREAM", 0) == sent["ignored"]
     assert summary["steps_done"] == 20 and summary["setpoints_accepted"] == 20
     data = np.load(logs / "vehicle_0.npz")
     assert data["x"][-1, 2] > data["x"][0, 2] and -last.z == np.float32(data["x"][-1, 2])

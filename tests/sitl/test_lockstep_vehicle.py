@@ -79,12 +79,18 @@ def test_constant_force_run(scenario_file, vehicles):
     assert np.abs(data["x"] - x_exact).max() > 0  # a real integration, not the formula
     np.testing.assert_allclose(data["v"], v_exact, rtol=1e-9, atol=1e-12)
 
-    # 2. LOCAL_POSITION_NED is the vehicle's float64 state rounded to float32 (NED)
+    # 2. LOCAL_POSITION_NED is the vehicle's float64 state rounded to float32 (NED): vx..vz the
+    #    physical dx/dt over the step (m/s); the a-order velocity travels in DEBUG_VECT v_alpha
+    dt = sc.clock.dt
+    v_alpha = {m.time_usec // 1000: m for m in received if m.get_type() == "DEBUG_VECT" and m.name == "v_alpha"}
     for k, msg in lpn.items():
         x_ned = wire.f32(wire.neu_to_ned(data["x"][k]))
-        v_ned = wire.f32(wire.neu_to_ned(data["v"][k]))
+        xdot = (data["x"][k] - data["x"][k - 1]) / dt if k else np.zeros(3)
         assert (msg.x, msg.y, msg.z) == tuple(x_ned), k
-        assert (msg.vx, msg.vy, msg.vz) == tuple(v_ned), k
+        assert (msg.vx, msg.vy, msg.vz) == tuple(wire.f32(wire.neu_to_ned(xdot))), k
+        va = v_alpha[msg.time_boot_ms]
+        assert (va.x, va.y, va.z) == tuple(wire.f32(wire.neu_to_ned(data["v"][k]))), k
+    assert lpn[STEPS].vz < -0.1  # climbing at a physical rate, NED
 
     # 3. the vehicle's state is the in-process plant's under the same inputs
     plant = FractionalPlant.from_scenario(sc, [0])

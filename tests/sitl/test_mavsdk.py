@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 from fomuav_link.sitl.telemetry import global_position
-from mavclient import Client, free_port_block, spawn_sitl, stop
+from mavclient import Client, free_port_block, spawn_sitl, stop, wait_until
 from sitl_scenarios import clean_scenario_dict
 
 from fomuav_link.scenario import dump_scenario_toml, parse_scenario
@@ -15,16 +15,6 @@ from fomuav_link.transport import wire
 
 mavsdk = pytest.importorskip("mavsdk", reason="mavsdk (test extra) is not installed")
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
-
-
-def _wait(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = pred()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"MAVSDK: no {what} within {timeout} s")
 
 
 def test_mavsdk_discovers_autopilot_and_reads_position(vehicles, tmp_path):
@@ -72,7 +62,7 @@ def test_mavsdk_discovers_autopilot_and_reads_position(vehicles, tmp_path):
             )
         client.wait_for("LOCAL_POSITION_NED", lambda m: m.time_boot_ms == 200)
         time.sleep(0.5)  # MAVSDK gets the re-sent telemetry of step 20 (every 0.2 s)
-        _wait(tel.armed, 3.0, "armed state")
+        wait_until(tel.armed, 3.0, "armed state")
         assert tel.flight_mode() == FlightMode.OFFBOARD
         pv = tel.position_velocity_ned()
         pos = tel.position()
@@ -81,10 +71,10 @@ def test_mavsdk_discovers_autopilot_and_reads_position(vehicles, tmp_path):
     data = np.load(logs / "vehicle_0.npz")
     assert data["x"].shape[0] == 21
     x_ned = wire.f32(wire.neu_to_ned(data["x"][20]))
-    v_ned = wire.f32(wire.neu_to_ned(data["v"][20]))
+    v_ned = wire.f32(wire.neu_to_ned((data["x"][20] - data["x"][19]) / sc.clock.dt))  # dx/dt, m/s
     assert (pv.position.north_m, pv.position.east_m, pv.position.down_m) == tuple(x_ned)
     np.testing.assert_allclose([pv.velocity.north_m_s, pv.velocity.east_m_s, pv.velocity.down_m_s], v_ned, rtol=1e-6)
-    lat, lon, _alt, rel, *_ = global_position(data["x"][20], data["v"][20], home)
+    lat, lon, _alt, rel, *_ = global_position(data["x"][20], np.zeros(3), home)
     assert abs(pos.latitude_deg - lat * 1e-7) < 1e-9 and abs(pos.longitude_deg - lon * 1e-7) < 1e-9
     assert abs(pos.relative_altitude_m - rel * 1e-3) < 1e-6
     assert data["x"][20, 0] > data["x"][0, 0]  # it moved, so the match is not the initial state

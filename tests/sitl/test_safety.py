@@ -108,8 +108,9 @@ def test_failsafe_within_timeout_and_resume(vehicles, tmp_path):
     k_res = 10 + int(np.argmin(fs[10:]))  # first step controlled again
     assert k_res > 10 and not fs[:10].any() and fs[10:k_res].all() and not fs[k_res:].any()
     assert s["failsafe_steps"] == k_res - 10
-    hover = np.array([0.0, 0.0, 1.5 * 9.81])
-    np.testing.assert_array_equal(d["u_c"][10:k_res], np.tile(hover, (k_res - 10, 1)))
+    # the failsafe is HOLD: the onboard autopilot holds the position where the stream stopped
+    assert np.abs(d["x"][10 : k_res + 1] - d["x"][10]).max() < 0.05
+    assert not np.array_equal(d["u_c"][10], d["u_c"][9])  # its own force, not the lost setpoint
     np.testing.assert_array_equal(d["u_c"][k_res:, 2], 20.0)
     np.testing.assert_array_equal(d["u_c"][:10, 2], 20.0)
 

@@ -69,15 +69,21 @@ def test_commands_requests_and_intervals(link_and_client):
     av = _got(c, "AUTOPILOT_VERSION")
     assert av.capabilities & 8192 and av.uid == sysid  # MAVLink 2 capable
     ack = _pump(link, c, mav.command_long_encode(sysid, 1, 512, 0, 24, 0, 0, 0, 0, 0, 0))
-    assert ack.result == 3  # GPS_RAW_INT: not something we send
+    assert ack.result == 0 and _got(c, "GPS_RAW_INT").fix_type == 3  # GPS_RAW_INT, as PX4 SITL
+    ack = _pump(link, c, mav.command_long_encode(sysid, 1, 512, 0, 11030, *[math.nan] * 6))
+    assert ack.result == 2  # nothing to send: DENIED (unused params NaN, as MAVSDK sends them)
     ack = _pump(link, c, mav.command_long_encode(sysid, 1, 511, 0, 32, 50_000, 0, 0, 0, 0, 0))
     assert ack.result == 0 and link.periods[32] == 5  # LOCAL_POSITION_NED every 5 steps
     ack = _pump(link, c, mav.command_long_encode(sysid, 1, 511, 0, 30, -1, 0, 0, 0, 0, 0))
     assert ack.result == 0 and link.periods[30] == 0  # ATTITUDE off
-    ack = _pump(link, c, mav.command_long_encode(sysid, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
-    assert ack.result == 0  # DO_SET_MODE offboard
     ack = _pump(link, c, mav.command_long_encode(sysid, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0))
-    assert ack.result == 2  # POSCTL: denied
+    assert ack.result == 0 and link.flight.mode.name == "POSCTL"  # DO_SET_MODE: p2 main, p3 sub
+    ack = _pump(link, c, mav.command_long_encode(sysid, 1, 176, 0, 1, 9, 0, 0, 0, 0, 0))
+    assert ack.result == 1  # unknown main mode: TEMPORARILY_REJECTED (PX4)
+    ack = _pump(link, c, mav.command_long_encode(sysid, 1, 176, 0, 1, 6, 0, *[math.nan] * 4))
+    assert ack.result == 0 and link.flight.mode.name == "OFFBOARD"  # lockstep: the stream is the barrier
+    ack = _pump(link, c, mav.command_long_encode(sysid, 1, 511, 0, 0, 1e6, 0, 0, 0, 0, 0))
+    assert ack.result == 4  # HEARTBEAT's interval: FAILED, as PX4
     ack = _pump(link, c, mav.command_int_encode(sysid, 1, 1, 400, 0, 0, 1, 0, 0, 0, 0, 0, 0))
     assert ack.result == 0 and link.armed  # COMMAND_INT works too
     c.poll(0.1)
