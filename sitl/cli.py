@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from fomuav_link.errors import ConfigError
@@ -28,7 +29,10 @@ from fomuav_link.transport.mavlink_endpoint import parse_udp_url
 from .emulator import Emulator, EmulatorConfig, ExitStatus
 from .plants import make_plant, parse_plant_spec
 
-__all__ = ["add_arguments", "main", "parse_ids"]
+__all__ = ["add_arguments", "main", "parse_ids", "UNBOUNDED_HORIZON_S"]
+
+#: SOE horizon of a vehicle that runs until stopped, s: a day (~75 exponentials, SPEC 7).
+UNBOUNDED_HORIZON_S = 86400.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -151,6 +155,9 @@ def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
         steps = args.steps
     else:
         steps = 0 if px4_like else sc.clock.steps
+    if steps == 0 and sc.numerics.soe_horizon == 0:
+        # no end: the plant's SOE kernel must stay accurate beyond the scenario's duration
+        sc = replace(sc, numerics=replace(sc.numerics, soe_horizon=UNBOUNDED_HORIZON_S))
     cfg = EmulatorConfig(
         scenario=sc,
         vehicle_ids=ids,
