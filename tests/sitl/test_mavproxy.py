@@ -75,12 +75,15 @@ def test_mavproxy_params_waypoints_and_a_flight(default_ports, tmp_path):
         mp.send("param fetch")
         got = int(mp.expect("Received", 20).split()[1])
         mp.send("param set FOM_PAYLOAD 0.6")
-        for _ in range(20):  # MAVProxy prints nothing on a set: ask until the vehicle's echo is in
+        # MAVProxy prints nothing on a set and nothing when the echo arrives: poll its cache (a
+        # console that announces nothing has no event to wait on), 0.2 s apart, for 15 s
+        end = time.monotonic() + 15.0
+        while True:
             mp.send("param show FOM_PAYLOAD")
             if "0.6000000" in mp.expect("FOM_PAYLOAD ", 5):
                 break
-        else:
-            raise AssertionError("FOM_PAYLOAD never read back as 0.6")
+            assert time.monotonic() < end, "FOM_PAYLOAD never read back as 0.6"
+            time.sleep(0.2)
         mp.send("wp list")
         mp.expect("Requesting 0 waypoints", 10)
         mp.send("arm throttle")
