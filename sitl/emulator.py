@@ -12,10 +12,9 @@ OFFBOARD and wait for their controllers); with ``start = "boot"`` it runs from b
 the vehicles boot in HOLD and rest on the ground). A disarmed vehicle is stepped with zero
 thrust.
 
-Ground (``ground_z``, python plant): after every step a vehicle below the plane is put back on
-it at rest (:meth:`~fomuav_link.model.plant.FractionalPlant.restart`: its fractional memory
-restarts there; an inelastic contact with friction: a vehicle already resting keeps its
-horizontal position); such a vehicle is in ``contact`` for the landed detection.
+Ground (``ground_z``, python plant): :class:`.ground.Ground` puts a vehicle that ends a step
+below the plane back on it at rest (its fractional memory restarts there); such a vehicle is in
+``contact`` for the landed detection.
 
 Outputs (``log_dir``): one ``vehicle_<i>.tlog`` per vehicle (every frame in and out; timestamps
 from the clock: lockstep logs are :data:`~fomuav_link.transport.tlog.LOCKSTEP_EPOCH_US` +
@@ -32,7 +31,7 @@ import signal
 import socket
 import time
 from contextlib import ExitStack
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +45,7 @@ from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
 from .clock import CLOCK_KINDS, Clock, make_clock
+from .ground import Ground
 from .modes import Mode
 from .recorder import Recorder
 from .telemetry import VehicleSnapshot
@@ -201,9 +201,7 @@ class Emulator:
         self.clock: Clock = make_clock(config.clock, self.dt, timeouts)
         self.recorder = Recorder(len(self.vehicles), config.steps, self.dt)
         self._steps = config.steps if config.steps > 0 else math.inf
-        self._x_prev: np.ndarray | None = None
-        self._xdot = np.zeros((len(self.vehicles), 3))
-        self._contact = np.zeros(len(self.vehicles), dtype=bool)
+        self.ground = Ground(self.ground_z, len(self.vehicles), self.dt)
 
     def _plant_access(self, row: int) -> PlantAccess | None:
         """Live plant parameters of process row ``row`` (the FMU plant refuses: its parameters
@@ -275,8 +273,8 @@ class Emulator:
             u_applied=u_applied[row],
             armed=link.armed,
             failsafe=link.failsafe,
-            xdot=self._xdot[row],
-            contact=bool(self._contact[row]),
+            xdot=self.ground.xdot[row],
+            contact=bool(self.ground.contact[row]),
         )
 
     def _enter_step(self, out, now: float) -> None:
@@ -286,7 +284,7 @@ class Emulator:
 
     def _loop(self, wake_r: socket.socket) -> None:
         out = self.plant.reset()
-        self._x_prev = out.x.copy()
+        self.ground.reset(out)
         self.recorder.initial(out)
         now = time.monotonic()
         self._enter_step(out, now)
@@ -349,32 +347,10 @@ class Emulator:
             armed[row] = link.armed
             u[row] = link.command_force()
         out = self.plant.step(u, k)
-        if self.ground_z is not None:
-            out = self._ground(out)
-        x_prev = self._x_prev if self._x_prev is not None else out.x
-        self._xdot = (out.x - x_prev) / self.dt
-        self._x_prev = out.x.copy()
+        out = self.ground.settle(self.plant, out)
         self.recorder.step(k, u, out, fs, armed)
         self.k = k + 1
         return out
-
-    def _ground(self, out):
-        """Vehicles below the ground plane back onto it, at rest (see the module docstring)."""
-        below = out.x[:, 2] < self.ground_z
-        if not below.any():
-            self._contact[:] = False
-            return out
-        x = out.x.copy()
-        v = out.v.copy()
-        rows = np.flatnonzero(below)
-        for r in rows:
-            if self._contact[r] and self._x_prev is not None:  # resting: friction holds x, y
-                x[r, :2] = self._x_prev[r, :2]
-            x[r, 2] = self.ground_z
-            v[r] = 0.0
-        self.plant.restart(rows, x[rows], v[rows])
-        self._contact[:] = below
-        return replace(out, x=x, v=v)
 
     # ----------------------------------------------------------------- outputs
 
