@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -109,8 +109,6 @@ class Flight:
 
     def set_setting(self, name: str, value: float) -> None:
         """Change an :class:`AutopilotSpec` field (from a parameter) at once."""
-        from dataclasses import replace
-
         self.spec = replace(self.spec, **{name: value})
         if name in ("xy_speed", "up_speed", "down_speed"):
             lim = self.ap.limits
@@ -181,7 +179,8 @@ class Flight:
         return True, ""
 
     def disarm(self, force: bool = False, why: str = "Disarmed") -> tuple[bool, str]:
-        """Disarm; in the air only with ``force`` (PX4: TEMPORARILY_REJECTED otherwise)."""
+        """Disarm; in the air only with ``force`` (PX4: TEMPORARILY_REJECTED otherwise) -- except
+        on the lockstep clock, where the co-simulation's controller is the flight code."""
         if not self.armed:
             return True, "already disarmed"
         in_air = self.cfg.ground_z is not None and not self.landed and self.contact_steps == 0

@@ -19,6 +19,7 @@ total and mission_state (1 none, 2 not started, 3 active, 5 complete).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +53,7 @@ class MissionItem:
 class MissionRunner:
     """Waypoints of the stored mission as local points, and which one is current."""
 
-    def __init__(self, home: tuple[float, float, float], radius: callable):
+    def __init__(self, home: tuple[float, float, float], radius: Callable[[], float]):
         self.home = home
         self._radius = radius
         self.items: list[MissionItem] = []
