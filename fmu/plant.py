@@ -1,12 +1,14 @@
 """FMUPlant: the plant contract of docs/ARCHITECTURE.md served by a plant FMU through fmpy.
 
-One FMI 2.0 co-simulation instance per vehicle (``FMU2Slave``), each set up
+One FMI 2.0 or 3.0 co-simulation instance per vehicle (``FMU2Slave`` / ``FMU3Slave``), each set up
 from the scenario (``vehicle_params``: every vehicle field, the initial state,
 the internal step ``h = dt / plant_substeps`` and the memory), stepped with
 ``doStep(k * dt, dt)`` holding that control step's commanded force. Any FMU
-with the ports of ``fmu/variables.py`` (or a mapping of its names, see
-``fmu/mapping.py``) can serve; missing or wrongly typed variables raise
-:class:`~fomuav_link.errors.FMUVariableError` listing what the FMU offers.
+with the minimal contract of ``fmu/contract.py`` (inputs ``u_c_x..z``, outputs
+``x, y, z``, under its own names through ``fmu/mapping.py``) can serve; what
+else it lacks is named in :attr:`FMUPlant.contract`; a missing or wrongly
+typed required port raises :class:`~fomuav_link.errors.FMUVariableError`
+listing what the FMU offers (exit 2).
 
 Lifecycle: the constructor only checks and stores (no I/O); ``reset()``
 builds the FMU on first use if ``path`` is None (into the cache of
@@ -24,25 +26,23 @@ import shutil
 import tempfile
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fomuav_link.errors import ConfigError, FMUError, FMUVariableError, NumericalError
+from fomuav_link.errors import BadFMUError, ConfigError, FMUError, NumericalError
+from fomuav_link.fractional import CaputoDerivative
 from fomuav_link.model.plant import PlantOutput, check_command
 from fomuav_link.scenario import AxisSignal, Scenario
 
-from .mapping import OPTIONAL_OUTPUTS, resolve_mapping
-from .variables import AXES, MAX_PAYLOAD, MAX_TERMS, VARIABLES
+from .contract import PlantContract, read_plant_fmu, resolve_contract
+from .mapping import Target, resolve_mapping
+from .variables import AXES, MAX_PAYLOAD, MAX_TERMS
 
-__all__ = ["FMUPlant", "vehicle_params", "sidecar_mapping_path"]
+__all__ = ["FMUPlant", "vehicle_params", "sidecar_mapping_path", "default_mapping"]
 
-_TYPE_OF = {v.name: v.type for v in VARIABLES}
-_CAUSALITY_OF = {v.name: v.causality for v in VARIABLES}
-INPUTS = ("u_c_x", "u_c_y", "u_c_z")
-STATE_OUTPUTS = ("x", "y", "z", "vx", "vy", "vz")
+VELOCITY_OUTPUTS = ("vx", "vy", "vz")
 _LOG_KEEP = 20
 
 
@@ -103,52 +103,14 @@ def sidecar_mapping_path(fmu_path: str | Path) -> Path:
     return p.with_name(p.stem + ".map.toml")
 
 
-@dataclass(frozen=True)
-class _Port:
-    ours: str
-    theirs: str
-    vr: int
-
-
-class _Resolved:
-    """Value references of one FMU for our names (after the mapping)."""
-
-    def __init__(self, md, mapping: dict[str, str], param_names: Sequence[str]):
-        by_name = {v.name: v for v in md.modelVariables}
-        problems: list[str] = []
-
-        def find(ours: str, causality: set[str], optional: bool) -> _Port | None:
-            theirs = mapping.get(ours, ours)
-            if theirs == "":
-                return None
-            var = by_name.get(theirs)
-            if var is None:
-                if optional and ours not in mapping:
-                    return None
-                problems.append(f"{ours!r} -> {theirs!r}: no such variable")
-                return None
-            want = _TYPE_OF[ours]
-            if var.type != want:
-                problems.append(f"{ours!r} -> {theirs!r}: has type {var.type}, expected {want}")
-                return None
-            if var.causality not in causality:
-                problems.append(
-                    f"{ours!r} -> {theirs!r}: has causality {var.causality}, expected {'/'.join(sorted(causality))}"
-                )
-                return None
-            return _Port(ours, theirs, var.valueReference)
-
-        self.inputs = [find(n, {"input"}, False) for n in INPUTS]
-        self.states = [find(n, {"output"}, False) for n in STATE_OUTPUTS]
-        self.optional = {n: find(n, {"output"}, True) for n in OPTIONAL_OUTPUTS}
-        self.params = {n: find(n, {"parameter"}, False) for n in param_names}
-        if problems:
-            offered = ", ".join(f"{v.name} ({v.causality} {v.type})" for v in md.modelVariables)
-            raise FMUVariableError(
-                f"FMU {md.modelName!r} does not offer the plant's variables: {'; '.join(problems)}. "
-                f"Map them (our name -> FMU name, '' for an absent parameter) or use another FMU. "
-                f"The FMU offers: {offered}"
-            )
+def default_mapping(fmu_path: str | Path, scenario: Scenario) -> dict[str, Target]:
+    """The mapping used when none is given: the scenario's ``[plant.fmu.map]``, else the sidecar
+    ``<stem>.map.toml`` beside the FMU, else none (names as they are)."""
+    table = getattr(getattr(scenario, "plant", None), "fmu_map", None)
+    if table:
+        return resolve_mapping(dict(table))
+    sidecar = sidecar_mapping_path(fmu_path)
+    return resolve_mapping(sidecar) if sidecar.is_file() else {}
 
 
 class FMUPlant:
@@ -158,9 +120,14 @@ class FMUPlant:
         path: the plant FMU (.fmu); None builds FractionalUAVPlant on first use (cached).
         scenario: the scenario (vehicles, clock, numerics).
         vehicle_ids: followers to host, in this order (default: all followers).
-        mapping: our variable name -> FMU variable name (dict or mapping TOML file), see fmu/mapping.py.
-            None: the identity, or the sidecar file ``<fmu stem>.map.toml`` next to the FMU if
-            there is one (``fomuav fmu build --variant integer --out X.fmu`` writes ``X.map.toml``).
+        mapping: our variable name -> FMU variable (dict or mapping TOML file), see fmu/mapping.py.
+            None: the scenario's ``[plant.fmu.map]`` if it has one, else the sidecar file
+            ``<fmu stem>.map.toml`` next to the FMU if there is one, else names as they are.
+        strict: refuse (BadFMUError, exit 2) an FMU that lacks any feature of the contract.
+
+    The FMU needs only the minimal contract (fmu/contract.py): what it lacks is in
+    :attr:`contract` (``rows``), signals it does not give are NaN in the output and named in
+    :attr:`absent` (``m_true``, ``u_applied``, ``saturated``), never computed in its place.
 
     Contract (docs/ARCHITECTURE.md "model"): ``reset() -> PlantOutput`` (k = 0),
     ``step(u_c (n, 3) N NEU, k) -> PlantOutput`` (k + 1), ``get_state()`` / ``set_state()``,
@@ -173,6 +140,7 @@ class FMUPlant:
         scenario: Scenario,
         vehicle_ids: Sequence[int] | None = None,
         mapping: Mapping[str, object] | str | Path | None = None,
+        strict: bool = False,
     ):
         ids = tuple(scenario.follower_ids if vehicle_ids is None else (int(i) for i in vehicle_ids))
         if not ids:
@@ -183,15 +151,17 @@ class FMUPlant:
         self.vehicle_ids = ids
         self.path = None if path is None else Path(path)
         self.mapping = resolve_mapping(mapping) if mapping is not None else None  # None: resolved at open
+        self.strict = bool(strict)
         self.dt = float(scenario.clock.dt)
         self.substeps = int(scenario.clock.plant_substeps)
         self._params = [vehicle_params(scenario, i) for i in ids]  # ConfigError for unknown ids
         self._slaves: list[Any] = []
         self._unzip: str | None = None
-        self._resolved: _Resolved | None = None
+        self._contract: PlantContract | None = None
+        self._md = None
         self._k = 0
         self._log: deque[str] = deque(maxlen=_LOG_KEEP)
-        self._fallback = None  # Python model of the outputs the FMU lacks
+        self._deriv: CaputoDerivative | None = None  # D^a x when the FMU has no velocity outputs
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -211,42 +181,61 @@ class FMUPlant:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    @property
+    def contract(self) -> PlantContract:
+        """What the FMU offers and lacks for this scenario (reads the FMU on first use, builds
+        the project's FMU if ``path`` is None; no instance is created). BadFMUError (exit 2) for
+        an FMU that cannot serve."""
+        if self._contract is None:
+            if self.path is None:
+                from .build import cached_fmu
+
+                self.path = cached_fmu("fractional")
+            md = read_plant_fmu(self.path)
+            if self.mapping is None:
+                self.mapping = default_mapping(self.path, self.scenario)
+            names = sorted(set().union(*self._params))
+            self._contract = resolve_contract(md, self.mapping, names, f"{md.modelName} ({self.path.name})")
+            self._md = md
+        return self._contract
+
+    @property
+    def absent(self) -> tuple[str, ...]:
+        """RunResult series this FMU does not give (recorded as NaN / False): among ``m_true``,
+        ``u_applied``, ``saturated``."""
+        return self.contract.absent
+
     def _open(self) -> None:
         import fmpy
-        from fmpy.fmi2 import FMU2Slave
 
-        if self.path is None:
-            from .build import cached_fmu
-
-            self.path = cached_fmu("fractional")
-        if not self.path.is_file():
-            raise FMUError(f"FMU not found: {self.path}")
-        if self.mapping is None:
-            sidecar = sidecar_mapping_path(self.path)
-            self.mapping = resolve_mapping(sidecar) if sidecar.is_file() else {}
-        try:
-            md = fmpy.read_model_description(str(self.path))
-        except Exception as exc:  # fmpy raises bare exceptions for bad zips/xml
-            raise FMUError(f"cannot read the model description of {self.path}: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise FMUError(
-                f"{self.path}: need an FMI 2.0 co-simulation FMU, got FMI {md.fmiVersion} "
-                f"{'with' if md.coSimulation else 'without'} co-simulation"
-            )
-        self._resolved = _Resolved(md, self.mapping, sorted(self._params[0]))
+        contract = self.contract
+        if self.strict:
+            contract.check_strict()
+        md = self._md
+        self._fmi3 = str(md.fmiVersion).startswith("3")
+        if self._fmi3:
+            from fmpy.fmi3 import FMU3Slave as Slave
+        else:
+            from fmpy.fmi2 import FMU2Slave as Slave
         self._unzip = tempfile.mkdtemp(prefix="fomuav-fmu-")
         try:
             fmpy.extract(str(self.path), self._unzip)
-            self._callbacks = self._make_callbacks()
+            self._callbacks = None if self._fmi3 else self._make_callbacks()
             for vid in self.vehicle_ids:
-                slave = FMU2Slave(
-                    guid=md.guid,
-                    unzipDirectory=self._unzip,
-                    modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=f"uav{vid}",
-                )
                 try:
-                    slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+                    slave = Slave(
+                        guid=md.guid,
+                        unzipDirectory=self._unzip,
+                        modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=f"uav{vid}",
+                    )
+                except Exception as exc:
+                    raise BadFMUError(f"cannot load the binary of {self.path}: {exc}") from None
+                try:
+                    if self._fmi3:
+                        slave.instantiate(loggingOn=False, logMessage=self._make_logger3())
+                    else:
+                        slave.instantiate(callbacks=self._callbacks, loggingOn=False)
                 except Exception as exc:
                     slave.freeLibrary()
                     raise FMUError(
@@ -256,17 +245,17 @@ class FMUPlant:
         except BaseException:
             self.close()
             raise
-        self._md = md
-        self._fallback = self._make_fallback()
         self._prepare_io()
+
+    def _log_message(self, who: bytes | None, text: bytes | None) -> None:
+        name = who.decode("utf-8", "replace") if who else "?"
+        self._log.append(f"[{name}] {text.decode('utf-8', 'replace') if text else ''}")
 
     def _make_callbacks(self):
         from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
         def logger(env, name, status, category, message):
-            text = message.decode("utf-8", "replace") if message else ""
-            who = name.decode("utf-8", "replace") if name else "?"
-            self._log.append(f"[{who}] {text}")
+            self._log_message(name, message)
 
         cb = fmi2CallbackFunctions()
         self._logger_ref = fmi2CallbackLoggerTYPE(logger)  # keep alive while instances exist
@@ -275,36 +264,80 @@ class FMUPlant:
         cb.freeMemory = defaultCallbacks.freeMemory
         return cb
 
+    def _make_logger3(self):
+        def logger(env, status, category, message):  # fmpy wraps it in fmi3LogMessageCallback
+            self._log_message(b"fmi3", message)
+
+        return logger
+
     def _last_log(self) -> str:
         return (" -- FMU log: " + " | ".join(self._log)) if self._log else ""
 
-    def _make_fallback(self):
-        """Python twins of the optional outputs the FMU lacks (m_true, u_applied, saturated)."""
-        assert self._resolved is not None
-        if all(p is not None for p in self._resolved.optional.values()):
-            return None
-        from fomuav_link.model.plant import PlantParams
-
-        return PlantParams.from_scenario(self.scenario, self.vehicle_ids)
-
     def _prepare_io(self) -> None:
-        from fmpy.fmi2 import fmi2Boolean, fmi2Real, fmi2ValueReference
-
-        r = self._resolved
-        assert r is not None
-        n_in = len(r.inputs)
-        self._in_vr = (fmi2ValueReference * n_in)(*[p.vr for p in r.inputs])
-        self._in_val = (fmi2Real * n_in)()
-        real_out = list(r.states) + [r.optional[n] for n in ("m_true", "u_x", "u_y", "u_z") if r.optional[n]]
+        c = self.contract
+        self._in_vr = [p.vr for p in c.inputs]
+        self._in_scale = np.array([p.scale for p in c.inputs])
+        real_out = list(c.positions) + [
+            c.outputs[n] for n in (*VELOCITY_OUTPUTS, "m_true", "u_x", "u_y", "u_z") if n in c.outputs
+        ]
         self._real_names = [p.ours for p in real_out]
-        self._out_vr = (fmi2ValueReference * len(real_out))(*[p.vr for p in real_out])
-        self._out_val = (fmi2Real * len(real_out))()
-        bool_out = [r.optional[n] for n in ("saturated_x", "saturated_y", "saturated_z") if r.optional[n]]
+        self._out_vr = [p.vr for p in real_out]
+        self._out_scale = np.array([p.scale for p in real_out])
+        bool_out = [c.outputs[n] for n in ("saturated_x", "saturated_y", "saturated_z") if n in c.outputs]
         self._bool_cols = [AXES.index(p.ours[-1]) for p in bool_out]
-        self._m_col = self._real_names.index("m_true") if "m_true" in self._real_names else None
-        self._u_cols = [self._real_names.index(f"u_{a}") for a in AXES if f"u_{a}" in self._real_names]
-        self._bout_vr = (fmi2ValueReference * len(bool_out))(*[p.vr for p in bool_out])
-        self._bout_val = (fmi2Boolean * len(bool_out))()
+        self._bout_vr = [p.vr for p in bool_out]
+        self._v_cols = [self._real_names.index(n) for n in VELOCITY_OUTPUTS] if not c.derived_velocity else None
+        self._m_col = self._real_names.index("m_true") if "m_true" in c.outputs else None
+        self._u_cols = [self._real_names.index(f"u_{a}") for a in AXES] if "u_x" in c.outputs else None
+        if self._fmi3:
+            self._set_real = lambda s, vr, vals: s.setFloat64(vr, vals)
+            self._get_real = lambda s, vr: s.getFloat64(vr)
+            self._get_bool = lambda s, vr: s.getBoolean(vr)
+            self._setters = {
+                "Real": "setFloat64",
+                "Float64": "setFloat64",
+                "Integer": "setInt32",
+                "Int32": "setInt32",
+                "Boolean": "setBoolean",
+            }
+        else:
+            from fmpy.fmi2 import fmi2Boolean, fmi2Real, fmi2ValueReference
+
+            n_in, n_out, n_b = len(self._in_vr), len(self._out_vr), len(self._bout_vr)
+            in_vr, in_val = (fmi2ValueReference * n_in)(*self._in_vr), (fmi2Real * n_in)()
+            out_vr, out_val = (fmi2ValueReference * n_out)(*self._out_vr), (fmi2Real * n_out)()
+            b_vr, b_val = (fmi2ValueReference * n_b)(*self._bout_vr), (fmi2Boolean * n_b)()
+            out_view = np.ctypeslib.as_array(out_val)
+
+            def set_real(s, vr, vals):
+                in_val[0], in_val[1], in_val[2] = vals
+                s.fmi2SetReal(s.component, in_vr, n_in, in_val)
+
+            def get_real(s, vr):
+                s.fmi2GetReal(s.component, out_vr, n_out, out_val)
+                return out_view
+
+            def get_bool(s, vr):
+                s.fmi2GetBoolean(s.component, b_vr, n_b, b_val)
+                return list(b_val)
+
+            self._set_real, self._get_real, self._get_bool = set_real, get_real, get_bool
+            self._setters = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean"}
+        if c.derived_velocity:
+            num = self.scenario.numerics
+            alpha = float(self.scenario.model.alpha)
+            self._deriv = (
+                CaputoDerivative(
+                    alpha,
+                    self.dt,
+                    (self.n, 3),
+                    memory=num.memory,
+                    tol=num.soe_tol,
+                    horizon=num.horizon(self.scenario.clock),
+                )
+                if alpha < 1.0
+                else None
+            )
 
     def close(self) -> None:
         """Terminate and free every instance, remove the extracted FMU (idempotent)."""
@@ -340,26 +373,28 @@ class FMUPlant:
             raise FMUError(f"{what} failed for vehicle {vid}: {exc}{self._last_log()}") from None
 
     def _initialise(self, slave, vid: int, params: dict[str, Any]) -> None:
-        r = self._resolved
-        assert r is not None
-        self._call("fmi2SetupExperiment", vid, slave.setupExperiment, None, 0.0, float(self.scenario.clock.duration))
-        self._call("fmi2EnterInitializationMode", vid, slave.enterInitializationMode)
-        reals, ints, bools = [], [], []
+        c = self.contract
+        stop = float(self.scenario.clock.duration)
+        if self._fmi3:
+            self._call("fmi3EnterInitializationMode", vid, slave.enterInitializationMode, None, 0.0, stop)
+        else:
+            self._call("fmi2SetupExperiment", vid, slave.setupExperiment, None, 0.0, stop)
+            self._call("fmi2EnterInitializationMode", vid, slave.enterInitializationMode)
+        by_type: dict[str, list[tuple[int, Any]]] = {}
         for name, value in params.items():
-            port = r.params[name]
+            port = c.params.get(name)
             if port is None:
                 continue
-            {"Real": reals, "Integer": ints, "Boolean": bools}[_TYPE_OF[name]].append((port.vr, value))
-        if reals:
-            self._call("fmi2SetReal (parameters)", vid, slave.setReal, [v for v, _ in reals], [x for _, x in reals])
-        if ints:
-            self._call("fmi2SetInteger (parameters)", vid, slave.setInteger, [v for v, _ in ints], [x for _, x in ints])
-        if bools:
+            if port.scale != 1.0:
+                value = value / port.scale
+            by_type.setdefault(port.type, []).append((port.vr, value))
+        for fmi_type, pairs in by_type.items():
+            setter = getattr(slave, self._setters[fmi_type])
             self._call(
-                "fmi2SetBoolean (parameters)", vid, slave.setBoolean, [v for v, _ in bools], [x for _, x in bools]
+                f"{self._setters[fmi_type]} (parameters)", vid, setter, [v for v, _ in pairs], [x for _, x in pairs]
             )
-        self._call("fmi2SetReal (inputs)", vid, slave.setReal, [p.vr for p in r.inputs], [0.0, 0.0, 0.0])
-        self._call("fmi2ExitInitializationMode", vid, slave.exitInitializationMode)
+        self._call("set inputs", vid, getattr(slave, self._setters["Real"]), self._in_vr, [0.0, 0.0, 0.0])
+        self._call("exitInitializationMode", vid, slave.exitInitializationMode)
 
     def reset(self) -> PlantOutput:
         """(Re)initialise every instance from the scenario; the output at ``k = 0``."""
@@ -367,87 +402,91 @@ class FMUPlant:
             self._open()
         else:
             for slave, vid in zip(self._slaves, self.vehicle_ids):
-                self._call("fmi2Reset", vid, slave.reset)
+                self._call("reset", vid, slave.reset)
         for slave, vid, params in zip(self._slaves, self.vehicle_ids, self._params):
             self._initialise(slave, vid, params)
+        if self._deriv is not None:
+            self._deriv.reset()
+        self._x_prev = None
         self._k = 0
-        return self._read(0, None)
+        return self._read(0)
 
-    def _read(self, k: int, u_c: np.ndarray | None) -> PlantOutput:
+    def _read(self, k: int) -> PlantOutput:
         n = self.n
         vals = np.empty((n, len(self._real_names)))
-        view = np.ctypeslib.as_array(self._out_val)
         bools = np.zeros((n, 3), dtype=bool)
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
-            self._call(
-                "fmi2GetReal", vid, slave.fmi2GetReal, slave.component, self._out_vr, len(self._out_vr), self._out_val
-            )
-            vals[i] = view
+            vals[i] = self._call("getReal", vid, self._get_real, slave, self._out_vr)
             if self._bool_cols:
-                self._call(
-                    "fmi2GetBoolean",
-                    vid,
-                    slave.fmi2GetBoolean,
-                    slave.component,
-                    self._bout_vr,
-                    len(self._bout_vr),
-                    self._bout_val,
-                )
+                got = self._call("getBoolean", vid, self._get_bool, slave, self._bout_vr)
                 for j, col in enumerate(self._bool_cols):
-                    bools[i, col] = bool(self._bout_val[j])
+                    bools[i, col] = bool(got[j])
+        vals *= self._out_scale  # ours = scale * theirs (exact for 1 and -1)
         t = k * self.dt
-        x, v = vals[:, 0:3].copy(), vals[:, 3:6].copy()  # states come first (_prepare_io)
-        fb = self._fallback
-        m_true = vals[:, self._m_col].copy() if self._m_col is not None else fb.payload.total_mass(t)
+        x = vals[:, 0:3].copy()  # positions come first (_prepare_io)
+        if self._v_cols is not None:
+            v = vals[:, self._v_cols].copy()
+        elif self._deriv is not None:
+            v = np.array(self._deriv.push(x), dtype=np.float64)
+        else:  # a = 1: the backward difference (zeros at k = 0)
+            v = np.zeros((n, 3)) if self._x_prev is None else (x - self._x_prev) / self.dt
+        self._x_prev = x
+        m_true = vals[:, self._m_col].copy() if self._m_col is not None else np.full(n, np.nan)
         if k == 0:  # the contract: no force applied yet
-            return PlantOutput(
-                k=0, t=t, x=x, v=v, m_true=m_true, u_applied=np.zeros((n, 3)), saturated=np.zeros((n, 3), dtype=bool)
-            )
-        if fb is None:
-            u = vals[:, self._u_cols].copy()
-            return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=bools)
-        act = fb.actuator.apply(u_c, t)  # the Python twin of what the FMU does not report
-        u = act.u.copy()
-        sat = act.saturated.copy()
-        for j, a in enumerate(AXES):
-            if f"u_{a}" in self._real_names:
-                u[:, j] = vals[:, self._real_names.index(f"u_{a}")]
-            if j in self._bool_cols:
-                sat[:, j] = bools[:, j]
-        return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=sat)
+            u0 = np.zeros((n, 3)) if self._u_cols is not None else np.full((n, 3), np.nan)
+            return PlantOutput(k=0, t=t, x=x, v=v, m_true=m_true, u_applied=u0, saturated=np.zeros((n, 3), bool))
+        u = vals[:, self._u_cols].copy() if self._u_cols is not None else np.full((n, 3), np.nan)
+        return PlantOutput(k=k, t=t, x=x, v=v, m_true=m_true, u_applied=u, saturated=bools)
 
     def step(self, u_c: np.ndarray, k: int) -> PlantOutput:
         """Advance every vehicle from control step ``k`` to ``k + 1`` holding ``u_c`` (n, 3) N NEU."""
         if not self._slaves:
             raise FMUError("FMUPlant.step: call reset() first (the FMU instances are not initialised)")
-        u = check_command(u_c, k, self._k, self.vehicle_ids)
+        u = check_command(u_c, k, self._k, self.vehicle_ids) / self._in_scale  # theirs = ours / scale
         t_c = k * self.dt
         for i, (slave, vid) in enumerate(zip(self._slaves, self.vehicle_ids)):
-            self._in_val[0], self._in_val[1], self._in_val[2] = u[i, 0], u[i, 1], u[i, 2]
-            self._call("fmi2SetReal (u_c)", vid, slave.fmi2SetReal, slave.component, self._in_vr, 3, self._in_val)
-            self._call(
-                f"fmi2DoStep(t={t_c!r}, dt={self.dt!r})", vid, slave.fmi2DoStep, slave.component, t_c, self.dt, 1
-            )
-        out = self._read(k + 1, u)
+            self._call(f"setting u_c at step {k}", vid, self._set_real, slave, self._in_vr, u[i].tolist())
+            self._call(f"doStep at step {k} (t = {t_c!r} s, dt = {self.dt!r} s)", vid, self._do_step, slave, t_c)
+        out = self._read(k + 1)
         if not (np.all(np.isfinite(out.x)) and np.all(np.isfinite(out.v))):
-            raise NumericalError(f"FMU plant state non-finite at step {k + 1}")
+            bad = sorted({self.vehicle_ids[i] for i in np.argwhere(~np.isfinite(np.hstack((out.x, out.v))))[:, 0]})
+            raise NumericalError(
+                f"the FMU returned a non-finite state at step {k + 1} (t = {(k + 1) * self.dt:.6g} s) "
+                f"for vehicles {bad}: x = {out.x[0].tolist()}{self._last_log()}"
+            )
         self._k = k + 1
         return out
+
+    def _do_step(self, slave, t_c: float) -> None:
+        if self._fmi3:
+            _event, terminate, early, _last = slave.doStep(t_c, self.dt)
+            if terminate or early:
+                raise FMUError(f"the FMU asked to {'terminate' if terminate else 'return early'}")
+        else:
+            slave.fmi2DoStep(slave.component, t_c, self.dt, 1)
 
     # ------------------------------------------------------------------ states
 
     def get_state(self) -> dict:
-        """``{"k": int, "fmu": [bytes, ...]}``: the serialised FMU state of every vehicle."""
+        """``{"k": int, "fmu": [bytes, ...], "deriv": ...}``: the serialised FMU state of every
+        vehicle (and the derivative's memory when the velocity is derived)."""
         if not self._slaves:
             raise FMUError("FMUPlant.get_state: call reset() first")
         blobs = []
         for slave, vid in zip(self._slaves, self.vehicle_ids):
-            st = self._call("fmi2GetFMUstate", vid, slave.getFMUstate)
+            st = self._call("getFMUState", vid, slave.getFMUState if self._fmi3 else slave.getFMUstate)
             try:
-                blobs.append(self._call("fmi2SerializeFMUstate", vid, slave.serializeFMUstate, st))
+                ser = slave.serializeFMUState if self._fmi3 else slave.serializeFMUstate
+                blobs.append(self._call("serializeFMUstate", vid, ser, st))
             finally:
-                slave.freeFMUstate(st)
-        return {"k": self._k, "fmu": blobs}
+                (slave.freeFMUState if self._fmi3 else slave.freeFMUstate)(st)
+        deriv = None
+        if self._v_cols is None:
+            deriv = (
+                None if self._deriv is None else self._deriv.get_state(),
+                None if self._x_prev is None else self._x_prev.copy(),
+            )
+        return {"k": self._k, "fmu": blobs, "deriv": deriv}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` snapshot (of a plant with the same FMU and vehicles)."""
@@ -460,11 +499,17 @@ class FMUPlant:
         if len(blobs) != self.n or not all(isinstance(b, (bytes, bytearray)) for b in blobs):
             raise ConfigError(f"state['fmu']: need {self.n} serialised states (bytes), got {len(blobs)}")
         for slave, vid, blob in zip(self._slaves, self.vehicle_ids, blobs):
-            st = self._call("fmi2DeSerializeFMUstate", vid, slave.deSerializeFMUstate, bytes(blob))
+            de = slave.deserializeFMUState if self._fmi3 else slave.deSerializeFMUstate
+            st = self._call("deSerializeFMUstate", vid, de, bytes(blob))
             try:
-                self._call("fmi2SetFMUstate", vid, slave.setFMUstate, st)
+                self._call("setFMUstate", vid, slave.setFMUState if self._fmi3 else slave.setFMUstate, st)
             finally:
-                slave.freeFMUstate(st)
+                (slave.freeFMUState if self._fmi3 else slave.freeFMUstate)(st)
+        deriv = state.get("deriv")
+        if self._v_cols is None and deriv is not None:
+            if self._deriv is not None and deriv[0] is not None:
+                self._deriv.set_state(deriv[0])
+            self._x_prev = None if deriv[1] is None else np.array(deriv[1])
         self._k = k
 
     @property

@@ -10,6 +10,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .errors import (
+    BadFMUError,
     ConfigError,
     FMUError,
     FMUVariableError,
@@ -34,6 +35,7 @@ __all__ = [
     "TransportError",
     "ProtocolError",
     "FMUError",
+    "BadFMUError",
     "FMUVariableError",
     "ProcessLost",
     "UsageError",

@@ -1,11 +1,14 @@
 """``fomuav sim``: run the in-process reference simulator and write a run directory.
 
     fomuav sim [SCENARIO] [--controller ftag|published|baseline] [--duration S] [--dt S]
-               [--out DIR] [--plant python|fmu[:PATH]] [--wire none|mavlink]
+               [--out DIR] [--plant python|fmu[:PATH]] [--fmu-map FILE] [--strict] [--wire none|mavlink]
                [--switching sign|boundary] [--memory soe|full] [--no-plots] [--no-csv]
 
 SCENARIO is a TOML file or a built-in name (default ``example2``); flags
-override the file (scenario.apply_overrides). Exit codes: 0 completed,
+override the file (scenario.apply_overrides). With a plant FMU, what it lacks
+of the contract (fmu/contract.py) is printed once at start and written to the
+run directory (plant_contract.md, report.md); ``--strict`` refuses such an FMU.
+Exit codes: 0 completed,
 1 the run ended otherwise (diverged, interrupted; the run directory is still
 written), 2 bad input.
 """
@@ -14,15 +17,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 import time
 from pathlib import Path
 
+from .errors import ConfigError
 from .kinds import CONTROLLER_KINDS, MEMORY_KINDS, SWITCHING_KINDS, WIRE_KINDS
 from .progress import Progress
 from .results import RunStatus
 from .scenario import Scenario, apply_overrides, load_scenario
 
-__all__ = ["add_arguments", "main", "add_scenario_arguments", "resolve_scenario", "open_plant"]
+__all__ = ["add_arguments", "main", "add_scenario_arguments", "add_fmu_arguments", "resolve_scenario", "open_plant"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,7 +51,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--controller", choices=CONTROLLER_KINDS, help="controller variant (default: the scenario's)")
     parser.add_argument("--plant", default="python", help="python (default) or fmu[:PATH] (fmu.plant.FMUPlant)")
+    add_fmu_arguments(parser)
     parser.add_argument("--wire", choices=WIRE_KINDS, default="none", help="apply MAVLink float32 rounding")
+
+
+def add_fmu_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--fmu-map`` and ``--strict``: how a plant FMU is matched (``sim``, ``sitl``, ``run``)."""
+    parser.add_argument(
+        "--fmu-map",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="plant FMU mapping file (our name -> its variable, sign/scale; see `fomuav fmu map-template`); "
+        "default: the scenario's [plant.fmu.map], else <fmu stem>.map.toml beside the FMU",
+    )
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse a plant FMU that lacks any feature of the contract (exit 2) instead of running without it",
+    )
 
 
 def resolve_scenario(args: argparse.Namespace, controller: str | None = None) -> Scenario:
@@ -67,17 +90,20 @@ def default_out(command: str, scenario: Scenario, suffix: str = "") -> Path:
 
 
 @contextlib.contextmanager
-def open_plant(spec: str, scenario: Scenario):
+def open_plant(spec: str, scenario: Scenario, fmu_map: Path | None = None, strict: bool = False):
     """The plant named by ``--plant`` (``fomuav_link.sitl.plants``, the one parser): None for the
-    simulator's own Python plant, else the plant, closed at exit."""
+    simulator's own Python plant, else the plant, closed at exit. ``fmu_map`` / ``strict``: the
+    FMU plant's ``mapping`` / ``strict`` (ConfigError with the python plant)."""
     # the command line is the application layer: it may reach the plant drivers
     from .sitl.plants import make_plant, parse_plant_spec
 
     ps = parse_plant_spec(spec)
     if ps.kind == "python":
+        if fmu_map is not None or strict:
+            raise ConfigError("--fmu-map / --strict: only with --plant fmu[:PATH]")
         yield None
         return
-    plant = make_plant(ps, scenario)
+    plant = make_plant(ps, scenario, fmu_map=fmu_map, strict=strict)
     try:
         yield plant
     finally:
@@ -95,11 +121,18 @@ def main(args: argparse.Namespace) -> int:
     progress = Progress(f"{scenario.name}/{scenario.controller.kind}", scenario.clock.dt, quiet=args.quiet)
     if args.plant != "python":
         progress.phase(f"loading the plant FMU ({args.plant})")
-    with open_plant(args.plant, scenario) as plant:
+    with open_plant(args.plant, scenario, args.fmu_map, args.strict) as plant:
+        contract = getattr(plant, "contract", None)  # a plant FMU: BadFMUError (exit 2) before anything runs
+        if contract is not None:
+            if args.strict:
+                contract.check_strict()
+            print(contract.text(), file=sys.stderr, flush=True)  # once, at start
         progress.stepping(scenario.clock.steps)
         result = simulate(scenario, plant=plant, wire=args.wire, progress=progress)
     progress.close()
     result.info["plant"] = args.plant if args.plant != "python" else "FractionalPlant"
+    if contract is not None:
+        result.info["plant_contract"] = contract.to_dict()
     metrics, _ = write_run_directory(result, out, plots=not args.no_plots, csv=not args.no_csv, phase=progress.phase)
     print(
         f"{scenario.name} / {scenario.controller.kind}: {result.status.value} after {result.t[-1]:.2f} s simulated "

@@ -16,7 +16,9 @@ either::
     │   └── ProtocolError                malformed or refused messages
     ├── StepTimeout(TimeoutError)        a step waited longer than its timeout for a peer
     ├── FMUError(RuntimeError)           an FMU that cannot be built, loaded or driven
-    │   └── FMUVariableError(KeyError)   missing or wrongly typed FMU variables
+    │   └── BadFMUError(ConfigError)     an FMU that is bad input: not an FMU, wrong kind or
+    │       │                            version, no binary for this platform, refused by --strict
+    │       └── FMUVariableError(KeyError)  missing or wrongly typed FMU variables
     └── ProcessLost(RuntimeError)        a co-simulation process died or went silent
 
 Outside this tree the code raises only what the language asks for (``NotImplementedError`` in
@@ -42,6 +44,7 @@ __all__ = [
     "TransportError",
     "ProtocolError",
     "FMUError",
+    "BadFMUError",
     "FMUVariableError",
     "ProcessLost",
     "UsageError",
@@ -99,7 +102,13 @@ class FMUError(FomuavError, RuntimeError):
     """An FMU that cannot be built, loaded, instantiated or stepped."""
 
 
-class FMUVariableError(FMUError, KeyError):
+class BadFMUError(FMUError, ConfigError):
+    """An FMU given by the user that cannot serve: not a zip, no or an unreadable
+    modelDescription.xml, not FMI 2.0/3.0 co-simulation, no binary for this platform, lacking a
+    required port, or refused by ``--strict``. Bad input (exit 2), also an :class:`FMUError`."""
+
+
+class FMUVariableError(BadFMUError, KeyError):
     """An FMU lacks a required variable, or has it with the wrong type."""
 
     def __str__(self) -> str:  # KeyError quotes its argument; we want prose

@@ -9,6 +9,11 @@ controller's own leader sign), "steady window" ``t >= T/2``, threshold
 ``eps = 0.1 m``. Averages run over every sample in the window and every
 follower. A metric that cannot be computed (e.g. a convergence time of a run
 that never converges) is NaN, written ``null`` in JSON.
+
+A metric that needs a series the plant did not give (``RunResult.absent``, e.g.
+the applied force of a swapped FMU without ``u_x..z`` outputs; field metadata
+``needs``) is NaN too and named in ``Metrics.not_measured``: reports write
+"not measured".
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -28,6 +33,9 @@ __all__ = [
     "compute_metrics",
     "metric_definitions",
     "missing_reasons",
+    "unmeasured",
+    "metric_value_text",
+    "NOT_MEASURED",
     "in_degrees",
     "metrics_document",
     "definitions_markdown",
@@ -40,10 +48,14 @@ CONVERGENCE_THRESHOLD = 0.1  # m
 _NO_SAMPLES = "no finite samples in its window (status {status}, {duration} s simulated)"
 
 
-def _m(unit: str, definition: str, missing: str = _NO_SAMPLES) -> dict:
-    """Field metadata: unit, definition, and why the value can be missing (NaN), a template
-    formatted with the metrics' own values."""
-    return {"unit": unit, "definition": definition, "missing": missing}
+def _m(unit: str, definition: str, missing: str = _NO_SAMPLES, needs: tuple[str, ...] = ()) -> dict:
+    """Field metadata: unit, definition, why the value can be missing (NaN), a template
+    formatted with the metrics' own values, and the RunResult series it ``needs`` that a plant
+    may leave absent (``RunResult.absent``: then it is "not measured")."""
+    return {"unit": unit, "definition": definition, "missing": missing, "needs": needs}
+
+
+NOT_MEASURED = "not measured"
 
 
 _NEVER_ENTERED = "max_i ||e_i|| never came within eps = {eps} m"
@@ -108,42 +120,59 @@ class Metrics:
         metadata=_m("N", "max over t, i of |u_c,x|, |u_c,y| commanded (what the controller asks before saturation)")
     )
     max_u_vertical_commanded: float = field(metadata=_m("N", "max over t, i of |u_c,z| commanded"))
-    saturation_share: float = field(metadata=_m("1", "share of (step, follower) with at least one axis saturated"))
+    saturation_share: float = field(
+        metadata=_m("1", "share of (step, follower) with at least one axis saturated", needs=("saturated",))
+    )
     saturation_share_horizontal: float = field(
-        metadata=_m("1", "share of (step, follower) with the x or y axis saturated")
+        metadata=_m("1", "share of (step, follower) with the x or y axis saturated", needs=("saturated",))
     )
     saturation_share_vertical: float = field(
-        metadata=_m("1", "share of (step, follower) with the vertical axis saturated")
+        metadata=_m("1", "share of (step, follower) with the vertical axis saturated", needs=("saturated",))
     )
-    payload_error_m: float = field(metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i|"))
-    payload_error_m_steady: float = field(metadata=_m("kg", "mean |m_hat_i - m_i| over the steady window"))
-    payload_error_m_final: float = field(metadata=_m("kg", "mean over i of |m_hat_i - m_i| at the last control step"))
+    payload_error_m: float = field(
+        metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i|", needs=("m_true",))
+    )
+    payload_error_m_steady: float = field(
+        metadata=_m("kg", "mean |m_hat_i - m_i| over the steady window", needs=("m_true",))
+    )
+    payload_error_m_final: float = field(
+        metadata=_m("kg", "mean over i of |m_hat_i - m_i| at the last control step", needs=("m_true",))
+    )
     payload_error_m_over_g3: float = field(
-        metadata=_m("kg", "mean over t in [0, T) and i of |m_hat_i - m_i / g_i3| (what the vertical loop identifies)")
+        metadata=_m(
+            "kg",
+            "mean over t in [0, T) and i of |m_hat_i - m_i / g_i3| (what the vertical loop identifies)",
+            needs=("m_true",),
+        )
     )
     payload_error_m_over_g3_steady: float = field(
-        metadata=_m("kg", "mean |m_hat_i - m_i / g_i3| over the steady window")
+        metadata=_m("kg", "mean |m_hat_i - m_i / g_i3| over the steady window", needs=("m_true",))
     )
     payload_error_m_over_g3_final: float = field(
-        metadata=_m("kg", "mean over i of |m_hat_i - m_i / g_i3| at the last control step")
+        metadata=_m("kg", "mean over i of |m_hat_i - m_i / g_i3| at the last control step", needs=("m_true",))
     )
     sliding_residual_steady: float = field(metadata=_m("m", "sqrt(mean over t >= T/2 and i of ||s_i(t)||^2)"))
     chattering_commanded: float = field(
         metadata=_m("N/s", "total variation of u_c per second: sum_k sum_axes |u_c(k+1) - u_c(k)| / T, mean over i")
     )
-    chattering_applied: float = field(metadata=_m("N/s", "the same for the applied force"))
+    chattering_applied: float = field(metadata=_m("N/s", "the same for the applied force", needs=("u_applied",)))
     sign_changes_per_s_steady: float = field(
         metadata=_m(
             "1/s",
             "sign changes of the applied horizontal force per second over the steady window: the number of "
             "steps k (t_k >= T/2) with u_j(k) u_j(k+1) < 0, divided by the window's length, mean over i and "
             "j in {x, y} (a bang-bang force at every step: 1/dt)",
+            needs=("u_applied",),
         )
     )
 
+    not_measured: tuple[str, ...] = field(default=(), metadata={"internal": True})
+
     def to_dict(self) -> dict:
-        """Plain dict; NaN becomes None."""
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+        """Plain dict; NaN becomes None; ``not_measured`` a list of metric names."""
+        d = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+        d["not_measured"] = list(self.not_measured)
+        return d
 
     def to_json(self) -> str:
         """JSON text (NaN written as null)."""
@@ -156,16 +185,42 @@ def missing_reasons(metrics: Metrics, threshold: float = CONVERGENCE_THRESHOLD) 
         k: ("n/a" if v is None else (f"{v:.3g}" if isinstance(v, float) else v)) for k, v in metrics.to_dict().items()
     }
     values["eps"] = f"{threshold:g}"
-    return {
+    out = {
         f.name: f.metadata["missing"].format(**values)
-        for f in fields(Metrics)
+        for f in _metric_fields()
         if isinstance(getattr(metrics, f.name), float) and not math.isfinite(getattr(metrics, f.name))
     }
+    for name in metrics.not_measured:
+        gone = ", ".join(f"`{n}`" for n in _NEEDS[name])
+        out[name] = f"{NOT_MEASURED}: the plant gives no {gone} (RunResult.absent)"
+    return out
+
+
+def _metric_fields():
+    return [f for f in fields(Metrics) if "unit" in f.metadata]
+
+
+_NEEDS = {f.name: f.metadata.get("needs", ()) for f in fields(Metrics)}
+
+
+def unmeasured(absent) -> tuple[str, ...]:
+    """Names of the metrics that need one of the ``absent`` series (RunResult.absent)."""
+    gone = set(absent)
+    return tuple(name for name, needs in _NEEDS.items() if gone.intersection(needs))
+
+
+def metric_value_text(metrics: Metrics, name: str, fmt=None) -> str:
+    """A metric for a table or a console line: "not measured" when its input series was absent,
+    else ``fmt(value)`` (default ``%.4g``)."""
+    if name in metrics.not_measured:
+        return NOT_MEASURED
+    value = getattr(metrics, name)
+    return fmt(value) if fmt is not None else f"{value:.4g}"
 
 
 def metric_definitions() -> list[tuple[str, str, str]]:
     """(name, unit, definition) of every metric, in table order."""
-    return [(f.name, f.metadata["unit"], f.metadata["definition"]) for f in fields(Metrics)]
+    return [(f.name, f.metadata["unit"], f.metadata["definition"]) for f in _metric_fields()]
 
 
 def markdown_cell(text: str) -> str:
@@ -200,7 +255,7 @@ def metrics_document() -> str:
         "| metric | unit | definition | n/a when |",
         "|---|---|---|---|",
     ]
-    for f in fields(Metrics):
+    for f in _metric_fields():
         why = re.sub(r"\{(\w+)\}", lambda g: f"{eps:g}" if g[1] == "eps" else "...", f.metadata["missing"]) or "-"
         lines.append(
             f"| `{f.name}` | {f.metadata['unit']} | {markdown_cell(f.metadata['definition'])} | {markdown_cell(why)} |"
@@ -292,7 +347,8 @@ def compute_metrics(result: RunResult, threshold: float = CONVERGENCE_THRESHOLD)
         return float(np.mean(np.sum(np.abs(np.diff(u, axis=0)), axis=(0, 2)))) / T
 
     sat = result.saturated
-    return Metrics(
+    gone = unmeasured(result.absent)
+    metrics = Metrics(
         status=result.status.value,
         duration=T,
         rms_error=_rms(en),
@@ -326,6 +382,7 @@ def compute_metrics(result: RunResult, threshold: float = CONVERGENCE_THRESHOLD)
         chattering_applied=tv(ua),
         sign_changes_per_s_steady=_sign_change_rate(ua[..., :2], steady_c, result.dt) if steps else math.nan,
     )
+    return replace(metrics, **{n: math.nan for n in gone}, not_measured=gone) if gone else metrics
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from .metrics import (
     definitions_markdown,
     markdown_cell,
     metric_definitions,
+    metric_value_text,
     missing_reasons,
 )
 from .plots import write_plots
@@ -29,6 +30,7 @@ from .results import RunResult
 from .scenario import dump_scenario_toml
 
 __all__ = [
+    "contract_markdown",
     "write_run_directory",
     "run_report_markdown",
     "write_compare_report",
@@ -55,6 +57,11 @@ RUN_FILES: tuple[tuple[str, str, str], ...] = (
     ("inputs.png", "sim, run", "applied and commanded forces per axis with the bounds (commanded never clipped)"),
     ("sliding.png", "sim, run", "sliding variables per axis"),
     ("topology.png", "sim, run", "the communication graph"),
+    (
+        "plant_contract.md",
+        "sim, run",
+        "with a swapped plant FMU (`--plant fmu:PATH`): what it lacks and what the run does instead (docs/fmu-swap.md)",
+    ),
     ("processes.json", "run", "every process: pid, exit status, lost or not, how detected, its last log lines if lost"),
     (
         "statistics.json",
@@ -129,9 +136,10 @@ def summary_lines(metrics: Metrics) -> list[str]:
         f"convergence {num('convergence_time', 's')}",
         f"distance to the leaders' hull: steady max {num('hull_distance_steady', 'm')}, "
         f"hull convergence {num('hull_convergence_time', 's')}",
-        f"max commanded |u_xy| {num('max_u_horizontal_commanded', 'N')}, horizontal saturation on "
-        f"{100 * (v['saturation_share_horizontal'] or 0):.1f} % of steps, "
-        f"{_fmt(v['sign_changes_per_s_steady'], 3)} sign changes/s of u_xy in steady state",
+        f"max commanded |u_xy| {num('max_u_horizontal_commanded', 'N')}, horizontal saturation "
+        + metric_value_text(metrics, "saturation_share_horizontal", lambda x: f"on {100 * (x or 0):.1f} % of steps")
+        + ", sign changes/s of u_xy in steady state "
+        + metric_value_text(metrics, "sign_changes_per_s_steady", lambda x: _fmt(x, 3)),
     ]
 
 
@@ -199,8 +207,16 @@ def run_report_markdown(
     values = metrics.to_dict()
     why = missing_reasons(metrics)
     for name, unit, definition in metric_definitions():
-        value = f"n/a ({markdown_cell(why[name])})" if name in why else _fmt(values[name])
+        if name in metrics.not_measured:
+            value = markdown_cell(why[name])  # "not measured: the plant gives no ..."
+        else:
+            value = f"n/a ({markdown_cell(why[name])})" if name in why else _fmt(values[name])
         lines.append(f"| `{name}` | {value} | {unit} | {markdown_cell(definition)} |")
+    if result.absent:
+        lines += ["", f"Absent from the plant's outputs (NaN in the time series): {', '.join(result.absent)}."]
+    contract = info.get("plant_contract")
+    if contract:
+        lines += ["", "## Plant FMU contract", "", _contract_markdown(contract).rstrip()]
     lines += [
         "",
         "Threshold eps = 0.1 m; steady window t >= T/2. Variants: `ftag` = corrected law (SPEC section 3), "
@@ -212,6 +228,23 @@ def run_report_markdown(
         lines += ["", "## Plots", ""]
         lines += [f"![{Path(p).stem}]({Path(p).name})" for p in plots]
     return "\n".join(lines) + "\n"
+
+
+def contract_markdown(rows: list[dict], fmu: str = "") -> str:
+    """The table of what a swapped plant FMU lacks (rows: dicts with ``item``, ``missing``,
+    ``instead``; fmu/contract.py builds them) as Markdown."""
+    head = f"Plant FMU `{fmu}`: " if fmu else ""
+    if not rows:
+        return f"{head}offers every port and parameter of the contract.\n"
+    lines = [f"{head}what it lacks and what the run does instead.", "", "| item | missing | instead |", "|---|---|---|"]
+    lines += [
+        f"| {markdown_cell(r['item'])} | {markdown_cell(r['missing'])} | {markdown_cell(r['instead'])} |" for r in rows
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _contract_markdown(contract: dict) -> str:
+    return contract_markdown(contract.get("rows", []), contract.get("fmu", ""))
 
 
 def write_run_directory(
@@ -241,6 +274,11 @@ def write_run_directory(
         say("writing plots")
     pngs = write_plots(result, d, metrics) if plots else []
     written += pngs
+    contract = result.info.get("plant_contract")
+    if contract:
+        p = d / "plant_contract.md"
+        p.write_text(_contract_markdown(contract))
+        written.append(p)
     say("writing report.md")
     p = d / "report.md"
     p.write_text(run_report_markdown(result, metrics, [str(x) for x in pngs], d))

@@ -18,6 +18,12 @@ followers and ``nl`` leaders (ids in the scenario's order):
     u_applied      (K, nf, 3)      force the actuator applied (after G, bias, saturation), N
     saturated      (K, nf, 3)      bool, the actuator clipped that axis
 
+A plant that does not give a signal (a swapped FMU without ``m_true``,
+``u_x..z`` or ``saturated_*`` outputs, fmu/contract.py) leaves it absent:
+NaN (False for ``saturated``), with its name in ``absent``; it is never
+computed in the plant's place, and the metrics that need it are "not
+measured".
+
 A run that diverged stops early: ``K`` is then the number of steps done and
 ``status`` says why. The distributed run's launcher builds a RunResult from
 process logs; metrics, reports and plots take only a RunResult.
@@ -36,7 +42,7 @@ import numpy as np
 from .errors import ConfigError
 from .scenario import Scenario, dump_scenario_toml, parse_scenario
 
-__all__ = ["RunStatus", "RunResult", "SERIES_STATES", "SERIES_CONTROLS"]
+__all__ = ["RunStatus", "RunResult", "SERIES_STATES", "SERIES_CONTROLS", "ABSENT_ALLOWED"]
 
 
 class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" for old logs
@@ -47,6 +53,7 @@ class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" 
     INTERRUPTED = "interrupted"
     PROCESS_LOST = "process_lost"
     TIMEOUT = "timeout"
+    FAILED = "failed"  # a component reported an error (e.g. the plant FMU's doStep); message says which
 
 
 # name -> trailing shape kind: "3" (.., 3), "" (per vehicle scalar); the leading axes are
@@ -55,6 +62,8 @@ SERIES_STATES = ("x", "v", "e", "ev", "hull_distance", "target", "m_true")
 SERIES_LEADERS = ("x_leaders", "v_leaders")
 SERIES_CONTROLS = ("s", "m_hat", "nn", "u_c", "u_applied", "saturated")
 _SCALAR = {"hull_distance", "m_true", "m_hat"}
+#: series a plant may leave absent (RunResult.absent)
+ABSENT_ALLOWED = ("m_true", "u_applied", "saturated")
 
 
 @dataclass
@@ -81,9 +90,14 @@ class RunResult:
     saturated: np.ndarray
     message: str = ""
     info: dict = field(default_factory=dict)
+    absent: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.status = RunStatus(self.status)
+        self.absent = tuple(self.absent)
+        bad = [a for a in self.absent if a not in ABSENT_ALLOWED]
+        if bad:
+            raise ConfigError(f"absent: {bad} cannot be absent (only {', '.join(ABSENT_ALLOWED)})")
         k1 = len(self.t)
         nf, nl = len(self.scenario.followers), len(self.scenario.leaders)
         if k1 < 1:
@@ -128,6 +142,7 @@ class RunResult:
             message=np.array(self.message),
             scenario_toml=np.array(dump_scenario_toml(self.scenario)),
             info_json=np.array(json.dumps(self.info, default=str)),
+            absent_json=np.array(json.dumps(list(self.absent))),
         )
         out = [npz]
         if csv:
@@ -216,5 +231,6 @@ class RunResult:
                 status=RunStatus(str(z["status"])),
                 message=str(z["message"]),
                 info=json.loads(str(z["info_json"])),
+                absent=tuple(json.loads(str(z["absent_json"]))) if "absent_json" in z.files else (),
                 **kwargs,
             )

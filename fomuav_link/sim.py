@@ -17,7 +17,10 @@ This is, operation for operation, what the distributed run does (vehicle
 processes, controller processes, zenoh), so the two can be compared to the
 last bit (SPEC section 6). A run whose state becomes non-finite or leaves
 ``|x| <= 1e3 m`` ends with status ``diverged`` (the result holds the steps
-done), never with an exception.
+done), never with an exception; a plant FMU that reports an error ends it
+with status ``failed`` and the FMU's message. Series a plant does not give
+(its ``absent`` attribute, e.g. a swapped FMU without applied-force outputs)
+are NaN and named in ``RunResult.absent``.
 
 Distances to the hull and the static targets are derived after the loop
 (:func:`fomuav_link.network.network_series`), from the recorded states.
@@ -31,7 +34,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .control import Controller, leaders_from_scenario, make_controller
-from .errors import ConfigError, NumericalError
+from .errors import ConfigError, FMUError, NumericalError
 from .kinds import SETPOINT_KINDS, WIRE_KINDS
 from .model.plant import FractionalPlant, Plant
 from .network import HistoryRing, Topology, build_slot_table, network_series, query_time, slot_containment_errors
@@ -166,6 +169,8 @@ def simulate(
                 progress(k, steps)
     except NumericalError as exc:
         status, message = RunStatus.DIVERGED, f"at t = {k * dt:.3f} s: {exc}"
+    except FMUError as exc:  # the plant FMU refused a step (its own message and log are in exc)
+        status, message = RunStatus.FAILED, f"at step {k} (t = {k * dt:.3f} s): {exc}"
     except KeyboardInterrupt:
         status, message = RunStatus.INTERRUPTED, f"interrupted at t = {k * dt:.3f} s"
     if progress is not None:
@@ -201,6 +206,7 @@ def simulate(
         u_applied=ua_rec[:n_ctrl],
         saturated=sat_rec[:n_ctrl],
         message=message,
+        absent=tuple(getattr(plant, "absent", ())),
         info={
             "plant": type(plant).__name__,
             "wire": wire,

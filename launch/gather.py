@@ -52,8 +52,10 @@ def collect_result(
     status: RunStatus | str,
     message: str = "",
     info: dict | None = None,
+    absent: tuple[str, ...] = (),
 ) -> RunResult:
-    """The RunResult of a distributed run from its logs (see the module docstring)."""
+    """The RunResult of a distributed run from its logs (see the module docstring); ``absent``:
+    the series the plant did not give (a swapped FMU's contract, RunResult.absent)."""
 
     fids, lids = sc.follower_ids, sc.leader_ids
     veh = {i: load_npz(Path(vehicles_dir) / f"vehicle_{i}.npz") for i in fids}
@@ -118,6 +120,7 @@ def collect_result(
         saturated=saturated,
         message=message,
         info=info,
+        absent=absent,
     )
 
 

@@ -1,6 +1,7 @@
 """``fomuav run``: the distributed co-simulation, every part its own process.
 
-    fomuav run [SCENARIO] [--clock lockstep|realtime] [--plant python|fmu[:PATH]] [--out DIR]
+    fomuav run [SCENARIO] [--clock lockstep|realtime] [--plant python|fmu[:PATH]] [--fmu-map FILE]
+               [--strict] [--out DIR]
                [--zenoh-config FILE] [--zenoh-topology mesh|router] [--duration S]
                [--vehicle-processes one|per-uav] [--controller KIND] [--switching KIND]
                [--delay S] [--setpoint force|acceleration|attitude] [--on-process-loss abort|continue]
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -32,6 +34,7 @@ from pathlib import Path
 from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
 from fomuav_link.sitl.plants import parse_plant_spec
 
+from fomuav_link._cli_sim import add_fmu_arguments
 from fomuav_link.errors import ConfigError, ProcessLost
 from fomuav_link.kinds import (
     CLOCK_KINDS,
@@ -74,6 +77,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--clock", choices=CLOCK_KINDS, help="clock (default: the scenario's, lockstep)")
     parser.add_argument("--plant", default="python", help="vehicle plant: python (default) or fmu[:PATH]")
+    add_fmu_arguments(parser)
     parser.add_argument("--out", type=Path, help="run directory (default: runs/run-<scenario>-<time>)")
     parser.add_argument("--zenoh-config", help="zenoh JSON5 config file for every UAV session (its settings win)")
     parser.add_argument(
@@ -156,6 +160,8 @@ class RunOptions:
     ``stall_s`` without progress before giving up, ``env`` for the children."""
 
     plant: str = "python"
+    fmu_map: str | None = None
+    strict: bool = False
     zenoh_config: str | None = None
     signals_every: int = SIGNALS_EVERY
     lease_ms: int = 3000
@@ -188,6 +194,7 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
         *("--scenario", str(scenario_file), "--log-dir", str(vdir), "--plant", opt.plant),
         *("--ports", "bind", "--port", str(sc.sitl.base_port), "--start", "armed", "--steps", str(sc.clock.steps)),
     )
+    sitl_common += (("--fmu-map", str(opt.fmu_map)) if opt.fmu_map else ()) + (("--strict",) if opt.strict else ())
     if sc.run.vehicle_processes == "one":
         ids = ",".join(str(i) for i in sc.follower_ids)
         name = "vehicles"
@@ -247,6 +254,19 @@ def resolve_plant(spec: str) -> str:
     return str(parse_plant_spec(spec).resolved())
 
 
+def plant_contract(sc: Scenario, opt: RunOptions):
+    """The plant FMU's contract (fmu/contract.py) for a resolved ``--plant`` spec, read here once
+    before any process starts (BadFMUError, exit 2, for an unusable FMU or under ``strict``); None
+    for the python plant (ConfigError if ``fmu_map`` or ``strict`` is given with it)."""
+    from fomuav_link.sitl.plants import make_plant
+
+    plant = make_plant(opt.plant, sc, fmu_map=opt.fmu_map, strict=opt.strict)  # no I/O yet
+    contract = getattr(plant, "contract", None)
+    if contract is not None and opt.strict:
+        contract.check_strict()
+    return contract
+
+
 def _grace_s(sc: Scenario) -> float:
     """After a loss, long enough for the lost controller's vehicle to enter failsafe and log it."""
     if sc.clock.mode == "lockstep":
@@ -272,11 +292,14 @@ def run_distributed(
         progress = Progress("run", sc.clock.dt, quiet=True)
 
     out = Path(out)
+    opt = replace(opt, plant=resolve_plant(opt.plant))
+    contract = plant_contract(sc, opt)
+    if contract is not None:
+        print(contract.text(), file=sys.stderr, flush=True)  # once, at start
     for sub in ("vehicles", "signals", "logs"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     scenario_file = out / "scenario.toml"  # what every process reads; the run directory's one scenario file
     scenario_file.write_text(dump_scenario_toml(sc))
-    opt = replace(opt, plant=resolve_plant(opt.plant))
     specs = build_plan(sc, scenario_file, out, opt)
     z = sc.zenoh
     n_uav = len(sc.followers) + len(sc.leaders)
@@ -285,6 +308,7 @@ def run_distributed(
     info: dict = {
         "clock": sc.clock.mode,
         "plant": opt.plant,
+        **({"plant_contract": contract.to_dict()} if contract is not None else {}),
         "zenoh_topology": z.topology,
         "vehicle_processes": sc.run.vehicle_processes,
         "processes": len(specs),
@@ -352,7 +376,15 @@ def run_distributed(
         info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
         (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
         try:
-            result = collect_result(sc, out / "vehicles", out / "signals", RunStatus(sres.status), sres.message, info)
+            result = collect_result(
+                sc,
+                out / "vehicles",
+                out / "signals",
+                RunStatus(sres.status),
+                sres.message,
+                info,
+                absent=contract.absent if contract is not None else (),
+            )
         except ProcessLost as exc:  # the vehicles wrote no logs
             sres.message += f"; no result: {exc}"
         else:
@@ -373,7 +405,13 @@ def main(args) -> int:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
     out = args.out or default_out("run", sc, f"-{sc.controller.kind}")
     progress = Progress(f"{sc.name}/{sc.controller.kind} ({sc.clock.mode})", sc.clock.dt, quiet=args.quiet)
-    opt = RunOptions(plant=args.plant, zenoh_config=args.zenoh_config, signals_every=args.signals_every)
+    opt = RunOptions(
+        plant=args.plant,
+        fmu_map=str(args.fmu_map) if args.fmu_map else None,
+        strict=args.strict,
+        zenoh_config=args.zenoh_config,
+        signals_every=args.signals_every,
+    )
     run = run_distributed(sc, out, opt, progress=progress, plots=not args.no_plots, csv=not args.no_csv)
     s = run.supervision
     progress.close()

@@ -20,6 +20,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from fomuav_link._cli_sim import add_fmu_arguments
 from fomuav_link.errors import ConfigError
 from fomuav_link.kinds import CLOCK_KINDS, PORTS_KINDS, START_KINDS
 from fomuav_link.scenario import load_scenario
@@ -69,6 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="python",
         help="'python' (default), 'fmu' (the project's plant FMU) or 'fmu:PATH' (any FMU with the plant's ports)",
     )
+    add_fmu_arguments(parser)
     parser.add_argument(
         "--log-dir", default="sitl_logs", help="where .tlog, .npz and summaries go (default ./sitl_logs)"
     )
@@ -183,7 +185,12 @@ def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
 def main(args: argparse.Namespace) -> int:
     """Run the emulator until SIGINT/SIGTERM."""
     cfg, plant_spec = build_config(args)
-    plant = make_plant(plant_spec, cfg.scenario, cfg.vehicle_ids)
+    plant = make_plant(plant_spec, cfg.scenario, cfg.vehicle_ids, args.fmu_map, args.strict)
+    contract = getattr(plant, "contract", None)  # a plant FMU: what it lacks, once, at start
+    if contract is not None:
+        if args.strict:
+            contract.check_strict()
+        print(contract.text(), file=sys.stderr, flush=True)
     emu = Emulator(cfg, plant)
     where = "; ".join(
         f"{i}: udp {cfg.bind_of(i)[0]}:{cfg.bind_of(i)[1]}"
@@ -212,7 +219,7 @@ def main(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    if result.status is ExitStatus.DIVERGED:
+    if result.status in (ExitStatus.DIVERGED, ExitStatus.FAILED):
         print(f"fomuav sitl: failed: {result.message}", file=sys.stderr)
         return 1
     return 0

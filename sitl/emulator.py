@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fomuav_link.errors import ConfigError, NumericalError
+from fomuav_link.errors import ConfigError, FMUError, NumericalError
 from fomuav_link.kinds import PORTS_KINDS, START_KINDS
 from fomuav_link.model.plant import Plant
 from fomuav_link.scenario import Scenario
@@ -129,6 +129,7 @@ class ExitStatus(enum.Enum):
 
     STOPPED = "stopped"  # SIGINT/SIGTERM (or stop()) -- the normal end
     DIVERGED = "diverged"  # the plant reported a non-finite state
+    FAILED = "failed"  # the plant reported an error (e.g. the FMU's doStep); message has its log
 
 
 @dataclass(frozen=True)
@@ -245,6 +246,10 @@ class Emulator:
                 status, message = ExitStatus.DIVERGED, str(exc)
                 for link in self.vehicles:
                     link.status(2, "plant diverged; stopped")
+            except FMUError as exc:
+                status, message = ExitStatus.FAILED, f"at step {self.k}: {exc}"
+                for link in self.vehicles:
+                    link.status(2, "plant FMU failed; stopped")
             finally:
                 self.write_outputs()
                 close = getattr(self.plant, "close", None)

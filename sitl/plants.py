@@ -57,12 +57,22 @@ def parse_plant_spec(spec: str | PlantSpec) -> PlantSpec:
     raise ConfigError(f"--plant: expected 'python', 'fmu' or 'fmu:PATH', got {spec!r}")
 
 
-def make_plant(spec: str | PlantSpec, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> Plant:
+def make_plant(
+    spec: str | PlantSpec,
+    scenario: Scenario,
+    vehicle_ids: Sequence[int] | None = None,
+    fmu_map: str | Path | None = None,
+    strict: bool = False,
+) -> Plant:
     """The plant of followers ``vehicle_ids`` (default all) of ``scenario``, not yet reset. The
-    caller closes it (``close()``) if it has such a method (the FMU plant does)."""
+    caller closes it (``close()``) if it has such a method (the FMU plant does). ``fmu_map`` /
+    ``strict``: the FMU plant's ``mapping`` and ``strict`` (fmu/plant.py); ConfigError with the
+    python plant."""
     ps = parse_plant_spec(spec)
     ids = list(scenario.follower_ids if vehicle_ids is None else vehicle_ids)
     if ps.kind == "python":
+        if fmu_map is not None or strict:
+            raise ConfigError("--fmu-map / --strict: only with --plant fmu[:PATH]")
         return FractionalPlant.from_scenario(scenario, ids)
     if ps.path is not None and not ps.path.is_file():
         raise ConfigError(f"--plant {ps}: no such FMU file")
@@ -70,4 +80,5 @@ def make_plant(spec: str | PlantSpec, scenario: Scenario, vehicle_ids: Sequence[
         fmu_plant = importlib.import_module("fomuav_link.fmu.plant").FMUPlant
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"--plant {ps}: the FMU plant driver FMUPlant is not available ({exc})") from None
-    return fmu_plant(None if ps.path is None else str(ps.path), scenario, ids)
+    path = None if ps.path is None else str(ps.path)
+    return fmu_plant(path, scenario, ids, mapping=fmu_map, strict=strict)

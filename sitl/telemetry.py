@@ -119,11 +119,36 @@ class Battery:
         self.idle_a, self.a_per_n = idle_a, a_per_n
         self.consumed_mah = 0.0
         self.current_a = 0.0
+        self.measured = True
 
     def step(self, armed: bool, u_applied) -> None:
+        """One control step. A plant that does not report its applied force (NaN, a swapped FMU
+        without ``u_x..z``) leaves the battery unmeasured from then on: the ``*_field`` values
+        are MAVLink's "not measured" (-1, or UINT16_MAX for a voltage)."""
         u = np.asarray(u_applied, dtype=float)
         self.current_a = self.idle_a + self.a_per_n * float(np.sqrt(u @ u)) if armed else 0.0
         self.consumed_mah += self.current_a * self.dt / 3.6
+        self.measured = self.measured and math.isfinite(self.consumed_mah)
+
+    @property
+    def current_field(self) -> int:
+        """current_battery, cA (-1: not measured)."""
+        return int(round(self.current_a * 100)) if self.measured and math.isfinite(self.current_a) else -1
+
+    @property
+    def remaining_field(self) -> int:
+        """battery_remaining, % (-1: not measured)."""
+        return int(round(self.remaining * 100)) if self.measured else -1
+
+    @property
+    def voltage_field(self) -> int:
+        """voltage_battery, mV (UINT16_MAX: not measured)."""
+        return int(round(self.voltage * 1000)) if self.measured else 65535
+
+    @property
+    def consumed_field(self) -> int:
+        """current_consumed, mAh (-1: not measured)."""
+        return int(self.consumed_mah) if self.measured else -1
 
     @property
     def remaining(self) -> float:

@@ -490,9 +490,9 @@ class VehicleEndpoint:
                 _SENSORS | prearm,
                 _SENSORS | prearm | _GEOFENCE,
                 0,
-                int(round(b.voltage * 1000)),
-                int(round(b.current_a * 100)),
-                int(round(b.remaining * 100)),
+                b.voltage_field,
+                b.current_field,
+                b.remaining_field,
                 0,
                 errors,
                 0,
@@ -518,18 +518,17 @@ class VehicleEndpoint:
             )
         if mid == tm.MSG_BATTERY_STATUS:
             b = self.battery
-            mv = int(round(b.voltage * 1000))
-            volts = [mv] + [65535] * 9
+            volts = [b.voltage_field] + [65535] * 9
             return mav.battery_status_encode(
                 0,
                 0,
                 1,
                 32767,
                 volts,
-                int(round(b.current_a * 100)),
-                int(b.consumed_mah),
+                b.current_field,
+                b.consumed_field,
                 -1,
-                int(round(b.remaining * 100)),
+                b.remaining_field,
             )
         if mid == tm.MSG_MISSION_CURRENT:
             return self.mission.current_message()

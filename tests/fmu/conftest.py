@@ -1,5 +1,9 @@
 """Fixtures of the FMU tests: the two FMUs, built once per session from the sources into a temp dir."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 from fomuav_link.fmu.build import build_fmu
 
@@ -19,3 +23,24 @@ def fractional_fmu(fmu_dir):
 def integer_fmu(fmu_dir):
     """IntegerUAVPlant.fmu: the same sources, a = 1, other port names, no alpha parameter."""
     return build_fmu(fmu_dir / "IntegerUAVPlant.fmu", "integer")
+
+
+FOREIGN = Path(__file__).parent / "foreign"
+
+
+def pythonfmu_build(script: Path, out_dir: Path) -> Path:
+    """``pythonfmu build -f SCRIPT -d OUT_DIR`` (the pythonfmu CLI of the test extra); the .fmu path."""
+    proc = subprocess.run(
+        [str(Path(sys.executable).with_name("pythonfmu")), "build", "-f", str(script), "-d", str(out_dir)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out_dir / f"{script.stem}.fmu"
+
+
+@pytest.fixture(scope="session")
+def double_integrator_fmu(fmu_dir):
+    """A third-party FMU (pythonfmu) with exactly the README's ports and none of our parameters."""
+    return pythonfmu_build(FOREIGN / "DoubleIntegrator.py", fmu_dir)

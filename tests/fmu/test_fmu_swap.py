@@ -51,7 +51,8 @@ def test_unmapped_or_mistyped_variables_name_what_the_fmu_offers(integer_fmu, tm
         with pytest.raises(FMUVariableError) as err:
             fp.reset()
     text = str(err.value)
-    assert "'u_c_x' -> 'u_c_x': no such variable" in text and "'alpha'" in text
+    assert "'u_c_x' -> 'u_c_x': no such variable" in text
+    assert "'alpha'" not in text.split("The FMU offers")[0]  # parameters are optional (minimal contract)
     assert "F_north (input Real)" in text  # what the FMU offers
     bad = dict(variant_mapping("integer"), x="clip_north")
     with FMUPlant(alone, sc, [0], mapping=bad) as fp:

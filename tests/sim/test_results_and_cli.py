@@ -1,5 +1,6 @@
 """Results, metrics (against hand-made series), determinism, the wire, divergence, and the CLI end to end."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -65,6 +66,24 @@ def _synthetic(K=100):
     )
 
 
+def test_metrics_that_need_an_absent_series_are_not_measured():
+    res = _synthetic()
+    res = dataclasses.replace(res, absent=("u_applied", "saturated"))
+    m = compute_metrics(res)
+    assert set(m.not_measured) == {
+        "chattering_applied",
+        "sign_changes_per_s_steady",
+        "saturation_share",
+        "saturation_share_horizontal",
+        "saturation_share_vertical",
+    }
+    assert math.isnan(m.chattering_applied) and m.max_u_horizontal_commanded == 1.0
+    assert missing_reasons(m)["chattering_applied"].startswith("not measured: the plant gives no `u_applied`")
+    assert json.loads(m.to_json())["not_measured"] == list(m.not_measured)
+    with pytest.raises(ConfigError, match="absent"):
+        dataclasses.replace(res, absent=("x",))
+
+
 def test_metrics_of_a_hand_made_result():
     m = compute_metrics(_synthetic())
     norm = np.where(np.arange(101) < 50, 1.0, 0.05)
@@ -85,6 +104,7 @@ def test_metrics_of_a_hand_made_result():
     assert m.saturation_share == pytest.approx(0.1) and m.saturation_share_vertical == 0.0
     assert m.sliding_residual_steady == pytest.approx(math.sqrt(3 * 0.01))
     d = json.loads(m.to_json())
+    assert d.pop("not_measured") == []
     assert set(d) == {n for n, _, _ in metric_definitions()}
     assert all(f"`{n}`" in definitions_markdown() for n in d)
     # a well-formed table: three cells per row (pipes in formulas are escaped)
