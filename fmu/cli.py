@@ -4,6 +4,7 @@
     fomuav fmu path  [--variant ...]          the cached FMU (built on first use)
     fomuav fmu info PATH                      model identifier, guid, ports, parameters
     fomuav fmu validate PATH                  fmpy's validation; exit 1 on any problem
+    fomuav fmu map-template PATH [--out FILE] a starter mapping for another plant FMU (fmu/template.py)
 
 A variant with other port names (``integer``) also gets ``<stem>.map.toml``
 beside it, the mapping FMUPlant reads by default (so ``fomuav sitl --plant
@@ -34,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     i.add_argument("path", type=Path)
     v = sub.add_parser("validate", help="validate an FMU with fmpy (0 problems expected)")
     v.add_argument("path", type=Path)
+    t = sub.add_parser("map-template", help="print a starter mapping (--fmu-map FILE) for another plant FMU")
+    t.add_argument("path", type=Path)
+    t.add_argument("--out", type=Path, default=None, help="write it here instead of printing it")
 
 
 def _info(path: Path) -> int:
@@ -95,4 +99,14 @@ def main(args: argparse.Namespace) -> int:
         return _info(args.path)
     if cmd == "validate":
         return _validate(args.path)
-    raise ConfigError("fmu: give an action: build, path, info or validate (see fomuav fmu --help)")
+    if cmd == "map-template":
+        from .template import render_template
+
+        text = render_template(args.path)
+        if args.out is None:
+            print(text, end="")
+        else:
+            args.out.write_text(text)
+            print(args.out)
+        return 0
+    raise ConfigError("fmu: give an action: build, path, info, validate or map-template (see fomuav fmu --help)")

@@ -190,7 +190,12 @@ class PlantContract:
         w = max(len(r.item) for r in self.rows)
         n = sum(r.kind == "missing" for r in self.rows)
         lines = [f"plant FMU {self.fmu} lacks {n} feature(s) of the contract:"]
-        lines += [f"  {r.item:<{w}}  missing {r.missing.replace('`', '')}; instead: {r.instead}" for r in self.rows]
+        for r in self.rows:
+            what = r.missing.replace("`", "")
+            if r.kind == "missing":
+                lines.append(f"  {r.item:<{w}}  missing {what}; instead: {r.instead}")
+            else:
+                lines.append(f"  {r.item:<{w}}  {what}: {r.instead}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

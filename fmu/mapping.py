@@ -51,6 +51,7 @@ __all__ = [
     "resolve_mapping",
     "variant_mapping",
     "render_mapping",
+    "entry_toml",
 ]
 
 OUR_NAMES = frozenset(v.name for v in VARIABLES)
@@ -150,15 +151,18 @@ def resolve_mapping(mapping: Mapping[str, object] | str | Path | None) -> dict[s
     return out
 
 
-def variant_mapping(variant: str | Variant) -> dict[str, str]:
+def variant_mapping(variant: str | Variant) -> dict[str, str | Target]:
     """The mapping that lets FMUPlant drive a built-in ``variant`` (e.g. ``"integer"``)."""
     var = VARIANTS[variant] if isinstance(variant, str) else variant
-    m = dict(var.renames)
+    m: dict[str, str | Target] = {
+        ours: Target(theirs, var.scales[ours]) if ours in var.scales else theirs for ours, theirs in var.renames.items()
+    }
     m.update({name: "" for name in var.omit})
     return m
 
 
-def _toml_value(value: str | Target) -> str:
+def entry_toml(value: str | Target) -> str:
+    """One mapping entry as TOML: a quoted name, or an inline table with the scale."""
     t = value if isinstance(value, Target) else Target(value)
     if t.scale is None or t.scale == 1.0:
         return f'"{t.name}"'
@@ -169,5 +173,5 @@ def render_mapping(mapping: Mapping[str, str | Target], title: str = "") -> str:
     """A mapping as the TOML text :func:`load_mapping` reads."""
     lines = [f"# {title}"] if title else []
     lines.append("[map]")
-    lines += [f"{ours} = {_toml_value(theirs)}" for ours, theirs in mapping.items()]
+    lines += [f"{ours} = {entry_toml(theirs)}" for ours, theirs in mapping.items()]
     return "\n".join(lines) + "\n"

@@ -106,9 +106,12 @@ def sidecar_mapping_path(fmu_path: str | Path) -> Path:
 def default_mapping(fmu_path: str | Path, scenario: Scenario) -> dict[str, Target]:
     """The mapping used when none is given: the scenario's ``[plant.fmu.map]``, else the sidecar
     ``<stem>.map.toml`` beside the FMU, else none (names as they are)."""
-    table = getattr(getattr(scenario, "plant", None), "fmu_map", None)
+    table = scenario.plant.fmu.map
     if table:
-        return resolve_mapping(dict(table))
+        try:
+            return resolve_mapping(table)
+        except ConfigError as exc:
+            raise ConfigError(f"scenario [plant.fmu.map]: {exc}") from None
     sidecar = sidecar_mapping_path(fmu_path)
     return resolve_mapping(sidecar) if sidecar.is_file() else {}
 

@@ -145,8 +145,9 @@ PORT_NAMES: tuple[str, ...] = tuple(v.name for v in VARIABLES if v.causality in 
 @dataclass(frozen=True)
 class Variant:
     """An FMU built from these sources: ``model_identifier``, ``renames`` (our name -> its name),
-    ``omit`` (parameters it does not expose), ``units`` (unit name -> the unit this variant
-    declares instead, e.g. m/s^a -> m/s for a = 1) and C ``defines``."""
+        ``omit`` (parameters it does not expose), ``scales`` (our name -> sign/scale of its port,
+    ours = scale * theirs, e.g. -1 for a NED "down" port), ``units`` (unit name -> the unit this variant
+        declares instead, e.g. m/s^a -> m/s for a = 1) and C ``defines``."""
 
     model_identifier: str
     description: str
@@ -154,6 +155,7 @@ class Variant:
     omit: tuple[str, ...] = ()
     units: dict[str, str] = field(default_factory=dict)
     defines: tuple[str, ...] = ()
+    scales: dict[str, float] = field(default_factory=dict)
 
     def unit_of(self, unit: str | None) -> str | None:
         return None if unit is None else self.units.get(unit, unit)
@@ -181,6 +183,26 @@ _INTEGER_RENAMES = {
     "saturated_z": "clip_up",
 }
 
+# NED ports (x north, y east, z down) under other names: the mapping test of `fmu map-template`
+_NED_RENAMES = {
+    "u_c_x": "F_north",
+    "u_c_y": "F_east",
+    "u_c_z": "F_down",
+    "x": "pos_north",
+    "y": "pos_east",
+    "z": "pos_down",
+    "vx": "vel_north",
+    "vy": "vel_east",
+    "vz": "vel_down",
+    "m_true": "mass",
+    "u_x": "F_applied_north",
+    "u_y": "F_applied_east",
+    "u_z": "F_applied_down",
+    "saturated_x": "clip_north",
+    "saturated_y": "clip_east",
+    "saturated_z": "clip_down",
+}
+
 VARIANTS: dict[str, Variant] = {
     "fractional": Variant(
         "FractionalUAVPlant",
@@ -194,6 +216,14 @@ VARIANTS: dict[str, Variant] = {
         omit=("alpha",),
         units={"m/s^a": "m/s"},
         defines=("FOMUAV_FIXED_ALPHA=1.0",),
+    ),
+    "ned": Variant(
+        "NedUAVPlant",
+        "The fractional plant with NED ports under other names (z down: F_down, pos_down, vel_down; "
+        "parameters as FractionalUAVPlant, NEU) (fomuav-link mapping test)",
+        renames=_NED_RENAMES,
+        defines=("FOMUAV_NED",),
+        scales={"u_c_z": -1.0, "z": -1.0, "vz": -1.0, "u_z": -1.0},
     ),
 }
 

@@ -65,6 +65,8 @@ __all__ = [
     "AutopilotSpec",
     "ZenohSpec",
     "RunSpec",
+    "PlantSpec",
+    "PlantFMUSpec",
     "load_scenario",
     "parse_scenario",
     "scenario_to_dict",
@@ -462,6 +464,23 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class PlantFMUSpec:
+    """``[plant.fmu]``: how a plant FMU given by ``--plant fmu:PATH`` is matched. ``map``: our
+    name -> its variable name, or a table ``{ name, scale }`` (ours = scale * theirs), the
+    ``[plant.fmu.map]`` table (fmu/mapping.py; ``--fmu-map FILE`` replaces it, and it replaces
+    a sidecar ``<stem>.map.toml``); checked against the FMU when the plant opens."""
+
+    map: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """``[plant]``: settings of the vehicles' plant (``fmu``: a swapped plant FMU's mapping)."""
+
+    fmu: PlantFMUSpec = PlantFMUSpec()
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole run. Followers and leaders are in id order; every follower's ``vehicle`` is resolved
     (the default vehicle merged with its override)."""
@@ -480,6 +499,7 @@ class Scenario:
     autopilot: AutopilotSpec = AutopilotSpec()
     zenoh: ZenohSpec = ZenohSpec()
     run: RunSpec = RunSpec()
+    plant: PlantSpec = PlantSpec()
 
     @property
     def follower_ids(self) -> tuple[int, ...]:
@@ -532,6 +552,13 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         return _convert(value, args[0], path)
     if tp is type(None):
         return None
+    if origin is dict:  # a free table (e.g. [plant.fmu.map]): str keys; str or table values
+        if not isinstance(value, dict):
+            raise ScenarioError(path, f"must be a table, got {type(value).__name__} {value!r}")
+        for key, item in value.items():
+            if not isinstance(item, (str, dict)):
+                raise ScenarioError(f"{path}.{key}", f"must be a name (string) or a table, got {item!r}")
+        return dict(value)
     if origin is Literal:
         choices = get_args(tp)
         if value not in choices:

@@ -178,6 +178,17 @@ static int is_output_real(fmi2ValueReference vr) {
            vr == VR_U_X || vr == VR_U_Y || vr == VR_U_Z;
 }
 
+/* The port value of a stored NEU value (FOMUAV_NED: the vertical ports are "down", their sign
+   flipped at the boundary; exact, the model itself stays NEU). Parameters are never flipped. */
+static double port_value(fmi2ValueReference vr, double v) {
+#ifdef FOMUAV_NED
+    if (vr == VR_U_C_Z || vr == VR_Z || vr == VR_VZ || vr == VR_U_Z) return -v;
+#else
+    (void)vr;
+#endif
+    return v;
+}
+
 static int is_output_bool(fmi2ValueReference vr) {
     return vr == VR_SATURATED_X || vr == VR_SATURATED_Y || vr == VR_SATURATED_Z;
 }
@@ -193,7 +204,7 @@ static fmi2Status check_get(Instance *c, const char *fn, size_t nvr, size_t max,
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     if (check_get(c, "fmi2GetReal", nvr, N_REAL, vr) != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) value[k] = c->plant.r[vr[k]];
+    for (size_t k = 0; k < nvr; k++) value[k] = port_value(vr[k], c->plant.r[vr[k]]);
     return fmi2OK;
 }
 
@@ -251,7 +262,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 #endif
         if (is_input(vr[k]) && !isfinite(value[k]))
             return error(c, "fmi2SetReal: input value reference %u must be finite, got %g", (unsigned)vr[k], value[k]);
-        c->plant.r[vr[k]] = value[k];
+        c->plant.r[vr[k]] = port_value(vr[k], value[k]);
     }
     return fmi2OK;
 }

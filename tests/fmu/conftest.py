@@ -44,3 +44,9 @@ def pythonfmu_build(script: Path, out_dir: Path) -> Path:
 def double_integrator_fmu(fmu_dir):
     """A third-party FMU (pythonfmu) with exactly the README's ports and none of our parameters."""
     return pythonfmu_build(FOREIGN / "DoubleIntegrator.py", fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def ned_fmu(fmu_dir):
+    """NedUAVPlant.fmu: our plant with NED ports under other names (F_down, pos_down ...), no sidecar."""
+    return build_fmu(fmu_dir / "NedUAVPlant.fmu", "ned")
