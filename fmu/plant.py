@@ -43,6 +43,7 @@ from .variables import AXES, MAX_PAYLOAD, MAX_TERMS
 __all__ = ["FMUPlant", "vehicle_params", "sidecar_mapping_path", "default_mapping"]
 
 VELOCITY_OUTPUTS = ("vx", "vy", "vz")
+_ERROR, _FATAL = 3, 4  # FMI status codes (2.0 and 3.0)
 _LOG_KEEP = 20
 
 
@@ -165,6 +166,7 @@ class FMUPlant:
         self._k = 0
         self._log: deque[str] = deque(maxlen=_LOG_KEEP)
         self._deriv: CaputoDerivative | None = None  # D^a x when the FMU has no velocity outputs
+        self._worst = 0  # the worst FMI status an instance returned (3 error, 4 fatal)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -236,9 +238,9 @@ class FMUPlant:
                     raise BadFMUError(f"cannot load the binary of {self.path}: {exc}") from None
                 try:
                     if self._fmi3:
-                        slave.instantiate(loggingOn=False, logMessage=self._make_logger3())
+                        slave.instantiate(loggingOn=True, logMessage=self._make_logger3())
                     else:
-                        slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+                        slave.instantiate(callbacks=self._callbacks, loggingOn=True)  # errors reach _log
                 except Exception as exc:
                     slave.freeLibrary()
                     raise FMUError(
@@ -274,7 +276,7 @@ class FMUPlant:
         return logger
 
     def _last_log(self) -> str:
-        return (" -- FMU log: " + " | ".join(self._log)) if self._log else ""
+        return (" -- FMU log: " + " | ".join(m.replace("\n", " ") for m in self._log)) if self._log else ""
 
     def _prepare_io(self) -> None:
         c = self.contract
@@ -343,13 +345,16 @@ class FMUPlant:
             )
 
     def close(self) -> None:
-        """Terminate and free every instance, remove the extracted FMU (idempotent)."""
+        """Terminate and free every instance, remove the extracted FMU (idempotent). After an
+        FMI error only fmi2FreeInstance is allowed; after a fatal status no call at all (FMI 2.0
+        and 3.0: "irreparably corrupted", a call can crash the process): the instances are left."""
         slaves, self._slaves = self._slaves, []
         errors = []
-        for slave in slaves:
+        for slave in slaves if self._worst < _FATAL else ():
             try:
                 try:
-                    slave.terminate()
+                    if self._worst < _ERROR:
+                        slave.terminate()
                 finally:
                     slave.freeInstance()
             except Exception as exc:  # keep freeing the others
@@ -373,6 +378,9 @@ class FMUPlant:
         try:
             return fn(*args)
         except Exception as exc:
+            status = getattr(exc, "status", None)  # fmpy's FMICallException: the FMI status
+            if isinstance(status, int):
+                self._worst = max(self._worst, status)
             raise FMUError(f"{what} failed for vehicle {vid}: {exc}{self._last_log()}") from None
 
     def _initialise(self, slave, vid: int, params: dict[str, Any]) -> None:
@@ -404,8 +412,13 @@ class FMUPlant:
         if not self._slaves:
             self._open()
         else:
+            if self._worst >= _FATAL:
+                raise FMUError(
+                    f"{self.path}: an instance returned fmiFatal; the FMU cannot be reset (make a new plant)"
+                )
             for slave, vid in zip(self._slaves, self.vehicle_ids):
                 self._call("reset", vid, slave.reset)
+            self._worst = 0  # fmiReset leaves an instance in error usable again
         for slave, vid, params in zip(self._slaves, self.vehicle_ids, self._params):
             self._initialise(slave, vid, params)
         if self._deriv is not None:
@@ -426,6 +439,13 @@ class FMUPlant:
                     bools[i, col] = bool(got[j])
         vals *= self._out_scale  # ours = scale * theirs (exact for 1 and -1)
         t = k * self.dt
+        if not np.all(np.isfinite(vals[:, : 3 if self._v_cols is None else 6])):
+            bad = [self.vehicle_ids[i] for i in np.flatnonzero(~np.all(np.isfinite(vals), axis=1))]
+            names = [self._real_names[j] for j in np.flatnonzero(~np.all(np.isfinite(vals), axis=0))]
+            raise NumericalError(
+                f"the FMU returned a non-finite state at step {k} (t = {t:.6g} s) for vehicles {bad} "
+                f"(outputs {', '.join(names)}){self._last_log()}"
+            )
         x = vals[:, 0:3].copy()  # positions come first (_prepare_io)
         if self._v_cols is not None:
             v = vals[:, self._v_cols].copy()
@@ -451,12 +471,6 @@ class FMUPlant:
             self._call(f"setting u_c at step {k}", vid, self._set_real, slave, self._in_vr, u[i].tolist())
             self._call(f"doStep at step {k} (t = {t_c!r} s, dt = {self.dt!r} s)", vid, self._do_step, slave, t_c)
         out = self._read(k + 1)
-        if not (np.all(np.isfinite(out.x)) and np.all(np.isfinite(out.v))):
-            bad = sorted({self.vehicle_ids[i] for i in np.argwhere(~np.isfinite(np.hstack((out.x, out.v))))[:, 0]})
-            raise NumericalError(
-                f"the FMU returned a non-finite state at step {k + 1} (t = {(k + 1) * self.dt:.6g} s) "
-                f"for vehicles {bad}: x = {out.x[0].tolist()}{self._last_log()}"
-            )
         self._k = k + 1
         return out
 

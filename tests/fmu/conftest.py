@@ -41,6 +41,12 @@ def pythonfmu_build(script: Path, out_dir: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
+def pythonfmu_builder():
+    """:func:`pythonfmu_build` for test modules (a fixture: ``conftest`` is not importable by name)."""
+    return pythonfmu_build
+
+
+@pytest.fixture(scope="session")
 def double_integrator_fmu(fmu_dir):
     """A third-party FMU (pythonfmu) with exactly the README's ports and none of our parameters."""
     return pythonfmu_build(FOREIGN / "DoubleIntegrator.py", fmu_dir)
