@@ -1,8 +1,9 @@
 """Build the plant FMU: compile ``sources/`` with the system C compiler and pack the .fmu.
 
-``build_fmu(out, variant)`` compiles the C sources in ``fmu/sources`` against
+``build_fmu(out, variant, fmi)`` compiles the C sources in ``fmu/sources`` against
 the FMI 2.0 headers that fmpy ships (``fmpy/c-code``) into
-``binaries/linux64/<modelIdentifier>.so`` and zips it with ``sources/`` and a
+``binaries/linux64/<modelIdentifier>.so`` (FMI 3.0: the fmi3 layer too, into
+``binaries/x86_64-linux/``) and zips it with ``sources/`` and a
 freshly rendered ``modelDescription.xml``. ``cached_fmu(variant)`` builds once
 into a cache keyed by a hash of the sources, the variant and the compiler
 (``$FOMUAV_CACHE`` or ``~/.cache/fomuav-link``), so commands and tests that need
@@ -28,7 +29,7 @@ from pathlib import Path
 
 from fomuav_link.errors import ConfigError, FMUError
 
-from .variables import VARIANTS, Variant, render_header, render_model_description
+from .variables import VARIANTS, Variant, render_header, render_model_description, render_model_description3
 
 __all__ = [
     "SOURCES_DIR",
@@ -77,8 +78,13 @@ def find_compiler() -> str:
     )
 
 
-def platform_dir() -> str:
-    """FMI 2.0 platform folder of this machine (``linux64``, ``darwin64``, ``win64``)."""
+def platform_dir(fmi: int = 2) -> str:
+    """The platform folder of this machine: FMI 2.0 ``linux64``, ``darwin64``, ``win64``; FMI 3.0
+    the platform tuple (``x86_64-linux`` ...)."""
+    if fmi == 3:
+        import fmpy
+
+        return fmpy.platform_tuple
     bits = "64" if sys.maxsize > 2**32 else "32"
     system = platform.system()
     if system == "Linux":
@@ -99,14 +105,34 @@ def _check_header_in_sync() -> None:
         )
 
 
-def _digest(variant: Variant, compiler: str) -> str:
+FMI_VERSIONS = (2, 3)
+_HEADERS = {
+    2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    3: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+    + ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
+_WRAPPER = {2: "fmi2_cs.c", 3: "fmi3_cs.c"}  # the FMI 3.0 layer calls the FMI 2.0 one
+
+
+def _fmi(fmi: int) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise ConfigError(f"--fmi: must be 2 or 3, got {fmi!r}")
+    return fmi
+
+
+def _c_sources(fmi: int) -> tuple[Path, ...]:
+    """The .c files compiled for an FMI version (FMI 2.0 without the FMI 3.0 layer)."""
+    return tuple(p for p in source_files() if p.suffix == ".c" and (fmi == 3 or p.name != _WRAPPER[3]))
+
+
+def _digest(variant: Variant, compiler: str, fmi: int = 2) -> str:
     h = hashlib.sha256()
     for p in source_files():
         h.update(p.name.encode())
         h.update(p.read_bytes())
     h.update((Path(__file__).parent / "variables.py").read_bytes())
-    h.update(repr((variant, CFLAGS, compiler, platform_dir())).encode())
-    for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
+    h.update(repr((variant, CFLAGS, compiler, platform_dir(fmi))).encode())
+    for name in _HEADERS[fmi]:
         h.update((fmi_headers_dir() / name).read_bytes())
     return h.hexdigest()
 
@@ -125,16 +151,19 @@ def _variant(variant: str | Variant) -> Variant:
         raise ConfigError(f"variant: unknown FMU variant {variant!r} (known: {', '.join(VARIANTS)})") from None
 
 
-def build_fmu(out: str | Path, variant: str | Variant = "fractional") -> Path:
-    """Compile and pack the FMU of ``variant`` to ``out`` (a .fmu path). Returns ``out``.
+def build_fmu(out: str | Path, variant: str | Variant = "fractional", fmi: int = 2) -> Path:
+    """Compile and pack the FMU of ``variant`` to ``out`` (a .fmu path), FMI ``fmi`` (2 or 3:
+    the FMI 3.0 layer ``fmi3_cs.c`` over the FMI 2.0 code, whose symbols stay hidden). Returns
+    ``out``.
 
     Raises FMUError when the compiler or the headers are missing or compilation fails
     (with the compiler's output)."""
     var = _variant(variant)
+    fmi = _fmi(fmi)
     _check_header_in_sync()
     compiler = find_compiler()
     headers = fmi_headers_dir()
-    digest = _digest(var, compiler)
+    digest = _digest(var, compiler, fmi)
     guid = guid_of(var, digest)
     out = Path(out)
     sources = source_files()
@@ -142,7 +171,11 @@ def build_fmu(out: str | Path, variant: str | Variant = "fractional") -> Path:
         so = Path(tmp) / f"{var.model_identifier}.so"
         cmd = [compiler, *CFLAGS, "-shared", f"-I{headers}", f"-I{SOURCES_DIR}", f'-DFOMUAV_GUID="{guid}"']
         cmd += [f"-D{d}" for d in var.defines]
-        cmd += [str(p) for p in sources if p.suffix == ".c"]
+        cmd += [str(p) for p in _c_sources(fmi)]
+        if fmi == 3:  # export the fmi3 functions only
+            script = Path(tmp) / "exports.map"
+            script.write_text("{ global: fmi3*; local: *; };\n")
+            cmd.append(f"-Wl,--version-script={script}")
         cmd += ["-o", str(so), "-lm"]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -152,12 +185,13 @@ def build_fmu(out: str | Path, variant: str | Variant = "fractional") -> Path:
             raise FMUError(f"compiling the FMU failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
         if proc.stderr.strip():
             raise FMUError(f"the FMU sources compile with warnings (fix them):\n{proc.stderr.strip()}")
-        xml = render_model_description(var, guid, tuple(p.name for p in sources if p.suffix == ".c"))
+        names = tuple(p.name for p in _c_sources(fmi))
+        xml = render_model_description(var, guid, names) if fmi == 2 else render_model_description3(var, guid)
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + f".{os.getpid()}.part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
-            zf.write(so, f"binaries/{platform_dir()}/{var.model_identifier}.so")
+            zf.write(so, f"binaries/{platform_dir(fmi)}/{var.model_identifier}.so")
             for p in sources:
                 zf.write(p, f"sources/{p.name}")
         os.replace(partial, out)  # atomic: concurrent builders never see half a zip
@@ -170,12 +204,12 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "fomuav-link"
 
 
-def cached_fmu(variant: str | Variant = "fractional") -> Path:
-    """The FMU of ``variant``, built on first use into :func:`cache_dir` (keyed by a hash of
-    the sources, the variant and the compiler)."""
+def cached_fmu(variant: str | Variant = "fractional", fmi: int = 2) -> Path:
+    """The FMU of ``variant`` (FMI ``fmi``), built on first use into :func:`cache_dir` (keyed by
+    a hash of the sources, the variant, the FMI version and the compiler)."""
     var = _variant(variant)
-    digest = _digest(var, find_compiler())
-    path = cache_dir() / f"{var.model_identifier}-{digest[:16]}.fmu"
+    digest = _digest(var, find_compiler(), _fmi(fmi))
+    path = cache_dir() / f"{var.model_identifier}{'' if fmi == 2 else '-fmi3'}-{digest[:16]}.fmu"
     if not path.is_file():
-        build_fmu(path, var)
+        build_fmu(path, var, fmi)
     return path

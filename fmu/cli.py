@@ -1,7 +1,7 @@
 """``fomuav fmu``: build, locate, inspect and validate the plant FMU.
 
-    fomuav fmu build [--out PATH] [--variant fractional|integer]
-    fomuav fmu path  [--variant ...]          the cached FMU (built on first use)
+    fomuav fmu build [--out PATH] [--variant fractional|integer|ned] [--fmi 2|3]
+    fomuav fmu path  [--variant ...] [--fmi 2|3]   the cached FMU (built on first use)
     fomuav fmu info PATH                      model identifier, guid, ports, parameters
     fomuav fmu validate PATH                  fmpy's validation; exit 1 on any problem
     fomuav fmu map-template PATH [--out FILE] a starter mapping for another plant FMU (fmu/template.py)
@@ -29,8 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b = sub.add_parser("build", help="compile the C sources and pack the .fmu")
     b.add_argument("--out", type=Path, default=None, help="where to write the .fmu (default: the cache)")
     b.add_argument("--variant", choices=sorted(VARIANTS), default="fractional", help="which FMU (default fractional)")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2.0; 3 for FMI 3.0)")
     p = sub.add_parser("path", help="print the cached FMU's path (building it on first use)")
     p.add_argument("--variant", choices=sorted(VARIANTS), default="fractional")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2)
     i = sub.add_parser("info", help="describe an FMU: identifier, guid, ports, parameters")
     i.add_argument("path", type=Path)
     v = sub.add_parser("validate", help="validate an FMU with fmpy (0 problems expected)")
@@ -84,7 +86,9 @@ def main(args: argparse.Namespace) -> int:
 
     cmd = getattr(args, "fmu_command", None)
     if cmd == "build":
-        out = build_fmu(args.out, args.variant) if args.out is not None else cached_fmu(args.variant)
+        out = (
+            build_fmu(args.out, args.variant, args.fmi) if args.out is not None else cached_fmu(args.variant, args.fmi)
+        )
         print(out)
         mapping = variant_mapping(args.variant)
         if mapping:  # other port names: write the sidecar mapping FMUPlant picks up
@@ -93,7 +97,7 @@ def main(args: argparse.Namespace) -> int:
             print(side)
         return 0
     if cmd == "path":
-        print(cached_fmu(args.variant))
+        print(cached_fmu(args.variant, args.fmi))
         return 0
     if cmd == "info":
         return _info(args.path)

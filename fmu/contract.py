@@ -305,7 +305,7 @@ def resolve_contract(md, mapping: Mapping[str, Target], param_names: Iterable[st
             if target is not None or ours in REQUIRED:
                 problems.append(f"{ours!r} -> {theirs!r}: no such variable")
             return None
-        fmi_type = "Real" if var.type in ("Real", "Float64") else var.type
+        fmi_type = {"Float64": "Real", "Int32": "Integer"}.get(var.type, var.type)  # FMI 3.0 names
         want_t = _VAR[ours].type
         wrong = None
         if fmi_type != want_t:

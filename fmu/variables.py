@@ -35,6 +35,8 @@ __all__ = [
     "variables_of",
     "render_header",
     "render_model_description",
+    "render_model_description3",
+    "fmi3_vr",
 ]
 
 MAX_PAYLOAD = 8
@@ -277,6 +279,119 @@ def _fmt(value) -> str:
     return repr(float(value))
 
 
+_BASE_UNITS = {
+    "s": 's="1"',
+    "N": 'kg="1" m="1" s="-2"',
+    "kg": 'kg="1"',
+    "m": 'm="1"',
+    "m/s2": 'm="1" s="-2"',
+    "rad": 'rad="1"',
+    "rad/s": 'rad="1" s="-1"',
+    "m/s": 'm="1" s="-1"',
+    "1": "",
+}
+
+
+def _units_and_categories(variant: Variant) -> list[str]:
+    """<UnitDefinitions> and <LogCategories> (the same in FMI 2.0 and 3.0)."""
+    lines = ["  <UnitDefinitions>"]
+    for u in sorted({variant.unit_of(u) for u in UNITS}):
+        if _BASE_UNITS.get(u):
+            lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {_BASE_UNITS[u]}/></Unit>')
+        else:
+            lines.append(f'    <Unit name="{escape(u)}"/>')
+    return lines + [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="errors: bad parameters, bad step sizes, bad states"/>',
+        '    <Category name="logStatusWarning" description="warnings"/>',
+        '    <Category name="logAll" description="every call"/>',
+        "  </LogCategories>",
+    ]
+
+
+def _value_attributes(v: Var, variant: Variant) -> list[str]:
+    """unit, min, max and start of a variable (FMI 2.0 and 3.0 alike; outputs have no start)."""
+    out = []
+    if v.unit is not None:
+        out.append(f'unit="{escape(variant.unit_of(v.unit))}"')
+    if v.min is not None:
+        out.append(f'min="{_fmt(v.min)}"')
+    if v.max is not None:
+        out.append(f'max="{_fmt(v.max)}"')
+    if v.start is not None and v.causality != "output":
+        out.append(f'start="{_fmt(v.start)}"')
+    return out
+
+
+#: FMI 3.0 value references are unique over all variables: type base + the FMI 2.0 index
+#: (the rule of sources/fmi3_cs.c)
+FMI3_VR_BASE = {"Real": 0, "Integer": 1000, "Boolean": 2000}
+FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+FMI3_VR_TIME = 3000
+
+
+def fmi3_vr(v: Var) -> int:
+    """The FMI 3.0 value reference of ``v``."""
+    return FMI3_VR_BASE[v.type] + v.vr
+
+
+def render_model_description3(variant: Variant, guid: str) -> str:
+    """modelDescription.xml (FMI 3.0 co-simulation) for ``variant`` with ``guid`` (the
+    instantiationToken): the variables of the FMI 2.0 description, value references by
+    :func:`fmi3_vr`."""
+    exposed = variables_of(variant)
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<fmiModelDescription",
+        '  fmiVersion="3.0"',
+        f'  modelName="{variant.model_identifier}"',
+        f'  instantiationToken="{guid}"',
+        f'  description="{escape(variant.description)}"',
+        '  generationTool="fomuav-link fmu/build.py"',
+        '  variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{variant.model_identifier}"',
+        '    canHandleVariableCommunicationStepSize="false"',
+        '    canBeInstantiatedOnlyOncePerProcess="false"',
+        '    canGetAndSetFMUState="true"',
+        '    canSerializeFMUState="true"',
+        '    providesDirectionalDerivative="false"',
+        '    providesAdjointDerivatives="false"',
+        '    hasEventMode="false"',
+        '    providesIntermediateUpdate="false"',
+        '    canReturnEarlyAfterIntermediateUpdate="false"/>',
+    ]
+    lines += _units_and_categories(variant)
+    lines += ['  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.01"/>', "  <ModelVariables>"]
+    lines.append(
+        f'    <Float64 name="time" valueReference="{FMI3_VR_TIME}" causality="independent" '
+        'variability="continuous" unit="s" description="simulated time j h"/>'
+    )
+    for v, name in exposed:
+        attrs = [
+            f'name="{escape(name)}"',
+            f'valueReference="{fmi3_vr(v)}"',
+            f'description="{escape(v.description)}"',
+            f'causality="{v.causality}"',
+        ]
+        continuous = v.type == "Real" and v.causality != "parameter"
+        attrs.append(
+            f'variability="{"continuous" if continuous else "fixed" if v.causality == "parameter" else "discrete"}"'
+        )
+        if v.causality == "parameter":
+            attrs.append('initial="exact"')
+        elif v.causality == "output":
+            attrs.append('initial="calculated"')
+        attrs += _value_attributes(v, variant)
+        lines.append(f"    <{FMI3_TYPE[v.type]} {' '.join(attrs)}/>")
+    lines += ["  </ModelVariables>", "  <ModelStructure>"]
+    outputs = [fmi3_vr(v) for v, _ in exposed if v.causality == "output"]
+    lines += [f'    <Output valueReference="{r}"/>' for r in outputs]
+    lines += [f'    <InitialUnknown valueReference="{r}"/>' for r in outputs]
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
 def render_model_description(variant: Variant, guid: str, source_files: tuple[str, ...]) -> str:
     """modelDescription.xml (FMI 2.0 co-simulation) for ``variant`` with ``guid``."""
     exposed = variables_of(variant)
@@ -302,31 +417,9 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
         *[f'      <File name="{f}"/>' for f in source_files],
         "    </SourceFiles>",
         "  </CoSimulation>",
-        "  <UnitDefinitions>",
     ]
-    base = {
-        "s": 's="1"',
-        "N": 'kg="1" m="1" s="-2"',
-        "kg": 'kg="1"',
-        "m": 'm="1"',
-        "m/s2": 'm="1" s="-2"',
-        "rad": 'rad="1"',
-        "rad/s": 'rad="1" s="-1"',
-        "1": "",
-    }
-    base["m/s"] = 'm="1" s="-1"'
-    for u in sorted({variant.unit_of(u) for u in UNITS}):
-        if base.get(u):
-            lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {base[u]}/></Unit>')
-        else:
-            lines.append(f'    <Unit name="{escape(u)}"/>')
+    lines += _units_and_categories(variant)
     lines += [
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logStatusError" description="errors: bad parameters, bad step sizes, bad states"/>',
-        '    <Category name="logStatusWarning" description="warnings"/>',
-        '    <Category name="logAll" description="every call"/>',
-        "  </LogCategories>",
         '  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.01"/>',
         "  <ModelVariables>",
     ]
@@ -348,15 +441,7 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
                 'variability="continuous"' if v.type == "Real" else 'variability="discrete"',
                 'initial="calculated"',
             ]
-        inner = []
-        if v.unit is not None:
-            inner.append(f'unit="{escape(variant.unit_of(v.unit))}"')
-        if v.min is not None:
-            inner.append(f'min="{_fmt(v.min)}"')
-        if v.max is not None:
-            inner.append(f'max="{_fmt(v.max)}"')
-        if v.start is not None:
-            inner.append(f'start="{_fmt(v.start)}"')
+        inner = _value_attributes(v, variant)
         lines.append(f"    <!-- {idx} -->")
         lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
         lines.append(f"      <{v.type} {' '.join(inner)}/>".replace(" />", "/>"))
