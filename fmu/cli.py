@@ -5,6 +5,7 @@
     fomuav fmu info PATH                      model identifier, guid, ports, parameters
     fomuav fmu validate PATH                  fmpy's validation; exit 1 on any problem
     fomuav fmu map-template PATH [--out FILE] a starter mapping for another plant FMU (fmu/template.py)
+    fomuav fmu ssp SCENARIO --out X.ssp [--fmu PATH]   the scenario's plants as an SSP 1.0 package
 
 A variant with other port names (``integer``) also gets ``<stem>.map.toml``
 beside it, the mapping FMUPlant reads by default (so ``fomuav sitl --plant
@@ -40,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t = sub.add_parser("map-template", help="print a starter mapping (--fmu-map FILE) for another plant FMU")
     t.add_argument("path", type=Path)
     t.add_argument("--out", type=Path, default=None, help="write it here instead of printing it")
+    s = sub.add_parser("ssp", help="write the plants of a scenario as an SSP 1.0 package (fmu/ssp.py)")
+    s.add_argument("scenario", help="scenario TOML file or built-in name")
+    s.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    s.add_argument("--fmu", type=Path, default=None, help="the plant FMU (default: ours, built on first use)")
 
 
 def _info(path: Path) -> int:
@@ -113,4 +118,11 @@ def main(args: argparse.Namespace) -> int:
             args.out.write_text(text)
             print(args.out)
         return 0
-    raise ConfigError("fmu: give an action: build, path, info, validate or map-template (see fomuav fmu --help)")
+    if cmd == "ssp":
+        from fomuav_link.scenario import load_scenario
+
+        from .ssp import write_ssp
+
+        print(write_ssp(load_scenario(args.scenario), args.out, args.fmu))
+        return 0
+    raise ConfigError("fmu: give an action: build, path, info, validate, map-template or ssp (see fomuav fmu --help)")
