@@ -31,7 +31,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 from fomuav_link.scenario import Scenario
 
-from .variables import VARIABLES
+from .variables import VARIABLES, xml_value
 
 __all__ = ["SSD_NAME", "render_ssd", "write_ssp"]
 
@@ -46,14 +46,6 @@ _SSC_TYPE = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boole
 _SSV_TYPE = {"Real": "ssv:Real", "Integer": "ssv:Integer", "Boolean": "ssv:Boolean"}
 _TYPE = {v.name: v.type for v in VARIABLES}
 PORTS = tuple(v for v in VARIABLES if v.causality in ("input", "output"))
-
-
-def _value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    return repr(float(value))
 
 
 def render_ssd(scenario: Scenario, fmu_name: str) -> str:
@@ -98,7 +90,7 @@ def render_ssd(scenario: Scenario, fmu_name: str) -> str:
         for name, value in vehicle_params(scenario, vid).items():
             t = _SSV_TYPE[_TYPE[name]]
             lines.append(
-                f'                  <ssv:Parameter name="{name}"><{t} value="{_value(value)}"/></ssv:Parameter>'
+                f'                  <ssv:Parameter name="{name}"><{t} value="{xml_value(value)}"/></ssv:Parameter>'
             )
         lines += [
             "                </ssv:Parameters>",
@@ -111,11 +103,11 @@ def render_ssd(scenario: Scenario, fmu_name: str) -> str:
     lines += [
         "    </ssd:Elements>",
         "  </ssd:System>",
-        f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{_value(float(scenario.clock.duration))}">',
+        f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{xml_value(float(scenario.clock.duration))}">',
         "    <ssd:Annotations>",
         '      <ssc:Annotation type="com.opensimulationplatform">',
         "        <osp:Algorithm>",
-        f'          <osp:FixedStepAlgorithm baseStepSize="{_value(dt)}"/>',
+        f'          <osp:FixedStepAlgorithm baseStepSize="{xml_value(dt)}"/>',
         "        </osp:Algorithm>",
         "      </ssc:Annotation>",
         "    </ssd:Annotations>",

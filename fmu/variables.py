@@ -37,6 +37,7 @@ __all__ = [
     "render_model_description",
     "render_model_description3",
     "fmi3_vr",
+    "xml_value",
 ]
 
 MAX_PAYLOAD = 8
@@ -271,7 +272,8 @@ def _c_value(value) -> str:
     return repr(float(value))
 
 
-def _fmt(value) -> str:
+def xml_value(value) -> str:
+    """A start value, bound or parameter value as modelDescription / SSP XML text."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -316,11 +318,11 @@ def _value_attributes(v: Var, variant: Variant) -> list[str]:
     if v.unit is not None:
         out.append(f'unit="{escape(variant.unit_of(v.unit))}"')
     if v.min is not None:
-        out.append(f'min="{_fmt(v.min)}"')
+        out.append(f'min="{xml_value(v.min)}"')
     if v.max is not None:
-        out.append(f'max="{_fmt(v.max)}"')
+        out.append(f'max="{xml_value(v.max)}"')
     if v.start is not None and v.causality != "output":
-        out.append(f'start="{_fmt(v.start)}"')
+        out.append(f'start="{xml_value(v.start)}"')
     return out
 
 
