@@ -1,6 +1,6 @@
 """``fomuav fmu``: build, locate, inspect and validate the plant FMU.
 
-    fomuav fmu build [--out PATH] [--variant fractional|integer|ned] [--fmi 2|3]
+    fomuav fmu build [--out PATH] [--variant fractional|integer|ned|quadrotor] [--fmi 2|3]
     fomuav fmu path  [--variant ...] [--fmi 2|3]   the cached FMU (built on first use)
     fomuav fmu info PATH                      model identifier, guid, ports, parameters
     fomuav fmu validate PATH                  fmpy's validation; exit 1 on any problem
@@ -29,7 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="fmu_command", metavar="ACTION")
     b = sub.add_parser("build", help="compile the C sources and pack the .fmu")
     b.add_argument("--out", type=Path, default=None, help="where to write the .fmu (default: the cache)")
-    b.add_argument("--variant", choices=sorted(VARIANTS), default="fractional", help="which FMU (default fractional)")
+    b.add_argument(
+        "--variant",
+        choices=sorted(VARIANTS) + ["quadrotor"],
+        default="fractional",
+        help="which FMU (default fractional; quadrotor: the rigid-body plant of fmu/quadrotor.py)",
+    )
     b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2.0; 3 for FMI 3.0)")
     p = sub.add_parser("path", help="print the cached FMU's path (building it on first use)")
     p.add_argument("--variant", choices=sorted(VARIANTS), default="fractional")
@@ -90,6 +95,13 @@ def main(args: argparse.Namespace) -> int:
     from .plant import sidecar_mapping_path
 
     cmd = getattr(args, "fmu_command", None)
+    if cmd == "build" and args.variant == "quadrotor":
+        from .quadrotor import MODEL_IDENTIFIER, build_quadrotor
+
+        if args.fmi != 2:
+            raise ConfigError("--fmi: the quadrotor FMU is FMI 2.0 only")
+        print(build_quadrotor(args.out or Path(f"{MODEL_IDENTIFIER}.fmu")))
+        return 0
     if cmd == "build":
         out = (
             build_fmu(args.out, args.variant, args.fmi) if args.out is not None else cached_fmu(args.variant, args.fmi)

@@ -281,7 +281,8 @@ def xml_value(value) -> str:
     return repr(float(value))
 
 
-_BASE_UNITS = {
+#: unit name -> its BaseUnit exponents (modelDescription UnitDefinitions)
+BASE_UNITS = {
     "s": 's="1"',
     "N": 'kg="1" m="1" s="-2"',
     "kg": 'kg="1"',
@@ -290,6 +291,7 @@ _BASE_UNITS = {
     "rad": 'rad="1"',
     "rad/s": 'rad="1" s="-1"',
     "m/s": 'm="1" s="-1"',
+    "N.s/m": 'kg="1" s="-1"',
     "1": "",
 }
 
@@ -298,8 +300,8 @@ def _units_and_categories(variant: Variant) -> list[str]:
     """<UnitDefinitions> and <LogCategories> (the same in FMI 2.0 and 3.0)."""
     lines = ["  <UnitDefinitions>"]
     for u in sorted({variant.unit_of(u) for u in UNITS}):
-        if _BASE_UNITS.get(u):
-            lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {_BASE_UNITS[u]}/></Unit>')
+        if BASE_UNITS.get(u):
+            lines.append(f'    <Unit name="{escape(u)}"><BaseUnit {BASE_UNITS[u]}/></Unit>')
         else:
             lines.append(f'    <Unit name="{escape(u)}"/>')
     return lines + [
