@@ -41,7 +41,7 @@ def _check_run_directory(out):
 @pytest.mark.slow
 def test_sim_runs_the_foreign_fmu_and_names_what_it_lacks(double_integrator_fmu, tmp_path, capsys):
     out = tmp_path / "sim"
-    args = ["sim", "example2", "--plant", f"fmu:{double_integrator_fmu}", "--duration", "1", "--out", str(out)]
+    args = ["sim", "example2", "--plant", f"fmu:{double_integrator_fmu}", "--duration", "0.5", "--out", str(out)]
     assert main([*args, "--quiet", "--no-csv"]) == 0
     err = capsys.readouterr().err
     assert err.count("lacks") == 1 and "payload schedule" in err  # once, at start

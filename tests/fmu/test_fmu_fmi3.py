@@ -27,15 +27,34 @@ def test_fmpy_validates_the_fmi3_fmu_with_no_problem(fmi3_fmu, capsys):
     assert md.fmiVersion == "3.0" and md.coSimulation.canSerializeFMUstate
 
 
+class _Both:
+    """The FMI 2.0 and FMI 3.0 plants stepped together in one closed loop: every output compared
+    bit for bit at every step, the FMI 3.0 one fed back."""
+
+    def __init__(self, p2, p3):
+        self.p2, self.p3, self.steps = p2, p3, 0
+
+    def _same(self, a, b):
+        for name in ("x", "v", "m_true", "u_applied", "saturated"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (name, a.k)
+        return b
+
+    def reset(self):
+        return self._same(self.p2.reset(), self.p3.reset())
+
+    def step(self, u_c, k):
+        self.steps += 1
+        return self._same(self.p2.step(u_c, k), self.p3.step(u_c, k))
+
+
 @pytest.mark.slow
 def test_fmi3_is_bit_identical_to_fmi2_over_a_60_s_closed_loop(fractional_fmu, fmi3_fmu):
     sc = load_scenario("example1")  # 60 s, 4 followers
     with FMUPlant(fractional_fmu, sc) as p2, FMUPlant(fmi3_fmu, sc) as p3:
-        r2, r3 = simulate(sc, plant=p2), simulate(sc, plant=p3)
-    assert r2.status.value == r3.status.value == "completed" and r2.t[-1] == 60.0
-    for name in ("x", "v", "u_c", "u_applied", "m_true", "saturated", "m_hat"):
-        assert np.array_equal(getattr(r2, name), getattr(r3, name)), name
-    assert np.ptp(r3.x[:, :, 0]) > 1.0  # the swarm moved
+        both = _Both(p2, p3)
+        res = simulate(sc, plant=both)
+    assert res.status.value == "completed" and res.t[-1] == 60.0 and both.steps == 6000
+    assert np.ptp(res.x[:, :, 0]) > 1.0  # the swarm moved
 
 
 def test_fmi3_state_save_and_restore(fmi3_fmu):

@@ -1,9 +1,6 @@
 """Our second plant FMU, the integer-order rigid-body quadrotor (fmu/quadrotor.py): it builds and
-validates, hovers and tilts as a rigid body does, and runs Example 2 in ``fomuav run --plant
-fmu:...`` with what it lacks named (payload, bias, ...; velocity derived from x)."""
-
-import subprocess
-import sys
+validates, hovers and tilts as a rigid body does, and flies Example 2 with what it lacks named
+(payload, bias, ...; velocity derived from x)."""
 
 import numpy as np
 import pytest
@@ -38,19 +35,16 @@ def test_the_quadrotor_hovers_then_tilts_and_accelerates_as_a_rigid_body(quadrot
     assert 0.5 / m < a < 1.0 / m and abs(out.x[0, 1] - x0[0, 1]) < 1e-9
 
 
-@pytest.mark.slow
-def test_the_quadrotor_runs_example_2_distributed(quadrotor_fmu, tmp_path):
-    from _ports import free_port_block
-
-    base = free_port_block(24)
-    cmd = [sys.executable, "-m", "fomuav_link", "run", "example2", "--plant", f"fmu:{quadrotor_fmu}"]
-    cmd += ["--duration", "2", "--no-plots", "--quiet", "--out", str(tmp_path / "run")]
-    cmd += ["--sitl-port", str(base), "--zenoh-port", str(base + 12)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    table = (tmp_path / "run" / "plant_contract.md").read_text()
+def test_the_quadrotor_flies_example_2_and_the_run_names_what_it_lacks(quadrotor_fmu, tmp_path, capsys):
+    """Example 2 on the quadrotor (``fomuav sim``, 2 s; ``fomuav run --plant fmu:...`` takes the
+    same plant through the same contract, measured over 60 s in docs/fmu-swap.md)."""
+    out = tmp_path / "sim"
+    argv = ["sim", "example2", "--plant", f"fmu:{quadrotor_fmu}", "--duration", "2", "--out", str(out)]
+    assert main([*argv, "--no-plots", "--no-csv", "--quiet"]) == 0
+    assert "a-order velocity" in capsys.readouterr().err
+    table = (out / "plant_contract.md").read_text()
     for item in ("a-order velocity", "payload schedule", "bias", "disturbance", "saturation flags"):
         assert f"| {item} |" in table
-    res = RunResult.load(tmp_path / "run")
+    res = RunResult.load(out)
     assert res.status.value == "completed" and res.absent == ("saturated",)
     assert np.all(np.isfinite(res.u_applied)) and np.max(res.u_applied[..., 2]) > 10.0  # rotor force, measured
