@@ -50,7 +50,7 @@ def test_sim_runs_the_foreign_fmu_and_names_what_it_lacks(double_integrator_fmu,
     assert (out / "control_inputs.png").is_file() or list(out.glob("*.png"))  # plots survive NaN
 
 
-def test_strict_refuses_the_foreign_fmu_with_exit_2(double_integrator_fmu, tmp_path, capsys):
+def test_strict_refuses_the_foreign_fmu_with_exit_2_in_sim_run_and_sitl(double_integrator_fmu, tmp_path, capsys):
     for cmd in ("sim", "run"):
         out = tmp_path / cmd
         argv = [cmd, "example2", "--plant", f"fmu:{double_integrator_fmu}", "--strict", "--out", str(out)]
@@ -58,6 +58,11 @@ def test_strict_refuses_the_foreign_fmu_with_exit_2(double_integrator_fmu, tmp_p
         err = capsys.readouterr().err
         assert "--strict" in err and "payload schedule" in err and "applied force" in err
         assert not (out / "vehicles").exists()  # refused before any process started
+    logs = tmp_path / "sitl"
+    assert (
+        main(["sitl", "--id", "0", "--plant", f"fmu:{double_integrator_fmu}", "--strict", "--log-dir", str(logs)]) == 2
+    )
+    assert "payload schedule" in capsys.readouterr().err and not logs.exists()  # before any bind
 
 
 def test_our_fmu_fulfils_the_whole_contract(fractional_fmu):
