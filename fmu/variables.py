@@ -314,6 +314,12 @@ def _units_and_categories(variant: Variant) -> list[str]:
     ]
 
 
+def _description(v: Var, variant: Variant) -> str:
+    """The variable's description in ``variant`` (a port whose sign it flips says so)."""
+    scale = variant.scales.get(v.name, 1.0)
+    return v.description if scale == 1.0 else f"{v.description.replace(' NEU', '')}, times {scale:g} (NED: down)"
+
+
 def _value_attributes(v: Var, variant: Variant) -> list[str]:
     """unit, min, max and start of a variable (FMI 2.0 and 3.0 alike; outputs have no start)."""
     out = []
@@ -375,7 +381,7 @@ def render_model_description3(variant: Variant, guid: str) -> str:
         attrs = [
             f'name="{escape(name)}"',
             f'valueReference="{fmi3_vr(v)}"',
-            f'description="{escape(v.description)}"',
+            f'description="{escape(_description(v, variant))}"',
             f'causality="{v.causality}"',
         ]
         continuous = v.type == "Real" and v.causality != "parameter"
@@ -433,7 +439,7 @@ def render_model_description(variant: Variant, guid: str, source_files: tuple[st
         attrs = [
             f'name="{escape(name)}"',
             f'valueReference="{v.vr}"',
-            f'description="{escape(v.description)}"',
+            f'description="{escape(_description(v, variant))}"',
             f'causality="{v.causality}"',
         ]
         if v.causality == "parameter":
