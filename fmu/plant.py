@@ -331,17 +331,13 @@ class FMUPlant:
         if c.derived_velocity:
             num = self.scenario.numerics
             alpha = float(self.scenario.model.alpha)
-            self._deriv = (
-                CaputoDerivative(
-                    alpha,
-                    self.dt,
-                    (self.n, 3),
-                    memory=num.memory,
-                    tol=num.soe_tol,
-                    horizon=num.horizon(self.scenario.clock),
-                )
-                if alpha < 1.0
-                else None
+            self._deriv = CaputoDerivative(  # the leaders' operator; a = 1: the backward difference
+                alpha,
+                self.dt,
+                (self.n, 3),
+                memory=num.memory,
+                tol=num.soe_tol,
+                horizon=num.horizon(self.scenario.clock),
             )
 
     def close(self) -> None:
@@ -423,7 +419,6 @@ class FMUPlant:
             self._initialise(slave, vid, params)
         if self._deriv is not None:
             self._deriv.reset()
-        self._x_prev = None
         self._k = 0
         return self._read(0)
 
@@ -449,11 +444,8 @@ class FMUPlant:
         x = vals[:, 0:3].copy()  # positions come first (_prepare_io)
         if self._v_cols is not None:
             v = vals[:, self._v_cols].copy()
-        elif self._deriv is not None:
+        else:
             v = np.array(self._deriv.push(x), dtype=np.float64)
-        else:  # a = 1: the backward difference (zeros at k = 0)
-            v = np.zeros((n, 3)) if self._x_prev is None else (x - self._x_prev) / self.dt
-        self._x_prev = x
         m_true = vals[:, self._m_col].copy() if self._m_col is not None else np.full(n, np.nan)
         if k == 0:  # the contract: no force applied yet
             u0 = np.zeros((n, 3)) if self._u_cols is not None else np.full((n, 3), np.nan)
@@ -497,12 +489,7 @@ class FMUPlant:
                 blobs.append(self._call("serializeFMUstate", vid, ser, st))
             finally:
                 (slave.freeFMUState if self._fmi3 else slave.freeFMUstate)(st)
-        deriv = None
-        if self._v_cols is None:
-            deriv = (
-                None if self._deriv is None else self._deriv.get_state(),
-                None if self._x_prev is None else self._x_prev.copy(),
-            )
+        deriv = self._deriv.get_state() if self._deriv is not None else None
         return {"k": self._k, "fmu": blobs, "deriv": deriv}
 
     def set_state(self, state: dict) -> None:
@@ -522,11 +509,8 @@ class FMUPlant:
                 self._call("setFMUstate", vid, slave.setFMUState if self._fmi3 else slave.setFMUstate, st)
             finally:
                 (slave.freeFMUState if self._fmi3 else slave.freeFMUstate)(st)
-        deriv = state.get("deriv")
-        if self._v_cols is None and deriv is not None:
-            if self._deriv is not None and deriv[0] is not None:
-                self._deriv.set_state(deriv[0])
-            self._x_prev = None if deriv[1] is None else np.array(deriv[1])
+        if self._deriv is not None and state.get("deriv") is not None:
+            self._deriv.set_state(state["deriv"])
         self._k = k
 
     @property
