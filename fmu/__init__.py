@@ -1,7 +1,8 @@
 """The plant of SPEC section 2 as an FMI 2.0 / 3.0 co-simulation FMU, and its driver.
 
-- ``sources/``: the C code (``FractionalUAVPlant``), a transcription of
-  ``fomuav_link.model`` and ``fomuav_link.fractional`` (same formulas, same order).
+- ``sources/``: the C code (``FractionalUAVPlant``): FMI glue, variables, the SOE tables; the
+  memory steps and the physics are the shared kernel ``fomuav_link/fractional/csrc`` (the file
+  the Python plant runs), compiled in.
 - ``variables.py``: the variable table (source of modelDescription.xml and ``sources/variables.h``).
 - ``build.py``: compile with the system C compiler against fmpy's FMI headers, pack, cache.
 - ``plant.py``: :class:`FMUPlant`, the plant contract of docs/ARCHITECTURE.md through fmpy.

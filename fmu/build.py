@@ -9,9 +9,13 @@ into a cache keyed by a hash of the sources, the variant and the compiler
 (``$FOMUAV_CACHE`` or ``~/.cache/fomuav-link``), so commands and tests that need
 the FMU never depend on a committed binary.
 
-Compiler flags: ``-O2 -ffp-contract=off`` (no fused multiply-add: the C code
-repeats the Python plant's floating-point operations), ``-fvisibility=hidden``
-(only the fmi2 functions are exported), ``-std=c99 -Wall -Wextra``.
+The FMU's sources are ``fmu/sources`` plus the fractional kernel
+``fomuav_link/fractional/csrc/fomuav_frac.[ch]`` -- the same file the Python plant and operators
+run through ctypes, so the FMU's memory and physics are the Python plant's by construction.
+
+Compiler, flags and cache are the one rule of :mod:`fomuav_link._cbuild` (``-O2
+-ffp-contract=off``: no fused multiply-add; ``-std=c99 -Wall -Wextra``), plus
+``-fvisibility=hidden`` (only the fmi2 functions are exported).
 """
 
 from __future__ import annotations
@@ -19,15 +23,17 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
-import subprocess
 import sys
 import tempfile
 import uuid
 import zipfile
 from pathlib import Path
 
+from fomuav_link import _cbuild
 from fomuav_link.errors import ConfigError, FMUError
+from fomuav_link.fractional._ckernel import CSRC as KERNEL_DIR
+from fomuav_link.fractional._ckernel import SOURCES as KERNEL_SOURCES
+from fomuav_link.fractional._ckernel import check_constants_header
 
 from .variables import VARIANTS, Variant, render_header, render_model_description, render_model_description3
 
@@ -45,12 +51,14 @@ __all__ = [
 ]
 
 SOURCES_DIR = Path(__file__).parent / "sources"
-CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
+CFLAGS = (*_cbuild.CFLAGS, "-fvisibility=hidden")
 
 
 def source_files() -> tuple[Path, ...]:
-    """The C sources and headers packed into the FMU (sorted)."""
-    return tuple(sorted(p for p in SOURCES_DIR.iterdir() if p.suffix in (".c", ".h")))
+    """The C sources and headers packed into the FMU (sorted by name): ``fmu/sources`` and the
+    shared fractional kernel."""
+    own = [p for p in SOURCES_DIR.iterdir() if p.suffix in (".c", ".h")]
+    return tuple(sorted([*own, *KERNEL_SOURCES], key=lambda p: p.name))
 
 
 def fmi_headers_dir() -> Path:
@@ -67,15 +75,13 @@ def fmi_headers_dir() -> Path:
 
 def find_compiler() -> str:
     """The C compiler: ``$CC``, else ``cc``, else ``gcc`` (FMUError naming what is missing)."""
-    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc"]
-    for name in candidates:
-        path = shutil.which(name)
-        if path:
-            return path
-    raise FMUError(
-        f"no C compiler found (looked for {', '.join(candidates)} on PATH): install gcc "
-        "(e.g. apt-get install gcc) or set CC to build the plant FMU"
-    )
+    path = _cbuild.which_compiler()
+    if path is None:
+        raise FMUError(
+            f"no C compiler found (looked for {', '.join(_cbuild.compiler_candidates())} on PATH): install gcc "
+            "(e.g. apt-get install gcc) or set CC to build the plant FMU"
+        )
+    return path
 
 
 def platform_dir(fmi: int = 2) -> str:
@@ -97,6 +103,9 @@ def platform_dir(fmi: int = 2) -> str:
 
 
 def _check_header_in_sync() -> None:
+    stale = check_constants_header()
+    if stale:
+        raise FMUError(stale)
     header = (SOURCES_DIR / "variables.h").read_text()
     if header != render_header():
         raise FMUError(
@@ -169,22 +178,16 @@ def build_fmu(out: str | Path, variant: str | Variant = "fractional", fmi: int =
     sources = source_files()
     with tempfile.TemporaryDirectory(prefix="fomuav-fmu-") as tmp:
         so = Path(tmp) / f"{var.model_identifier}.so"
-        cmd = [compiler, *CFLAGS, "-shared", f"-I{headers}", f"-I{SOURCES_DIR}", f'-DFOMUAV_GUID="{guid}"']
-        cmd += [f"-D{d}" for d in var.defines]
-        cmd += [str(p) for p in _c_sources(fmi)]
+        flags = ["-fvisibility=hidden", f"-I{headers}", f"-I{SOURCES_DIR}", f"-I{KERNEL_DIR}"]
+        flags += [f'-DFOMUAV_GUID="{guid}"', *(f"-D{d}" for d in var.defines)]
         if fmi == 3:  # export the fmi3 functions only
             script = Path(tmp) / "exports.map"
             script.write_text("{ global: fmi3*; local: *; };\n")
-            cmd.append(f"-Wl,--version-script={script}")
-        cmd += ["-o", str(so), "-lm"]
+            flags.append(f"-Wl,--version-script={script}")
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        except OSError as exc:
-            raise FMUError(f"cannot run the C compiler {compiler}: {exc}") from None
-        if proc.returncode != 0:
-            raise FMUError(f"compiling the FMU failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-        if proc.stderr.strip():
-            raise FMUError(f"the FMU sources compile with warnings (fix them):\n{proc.stderr.strip()}")
+            _cbuild.compile_shared(compiler, list(_c_sources(fmi)), so, flags)
+        except _cbuild.CompileFailed as exc:
+            raise FMUError(f"the FMU: {exc}") from None
         names = tuple(p.name for p in _c_sources(fmi))
         xml = render_model_description(var, guid, names) if fmi == 2 else render_model_description3(var, guid)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -199,9 +202,8 @@ def build_fmu(out: str | Path, variant: str | Variant = "fractional", fmi: int =
 
 
 def cache_dir() -> Path:
-    """Where built FMUs are cached: ``$FOMUAV_CACHE`` or ``~/.cache/fomuav-link``."""
-    env = os.environ.get("FOMUAV_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "fomuav-link"
+    """Where built FMUs are cached (:func:`fomuav_link._cbuild.cache_dir`)."""
+    return _cbuild.cache_dir()
 
 
 def cached_fmu(variant: str | Variant = "fractional", fmi: int = 2) -> Path:

@@ -1,6 +1,8 @@
-/* The plant of SPEC section 2, one vehicle: the C twin of fomuav_link/model.
+/* The plant of SPEC section 2, one vehicle, as an FMU: variables, checks, substeps.
  *
- * Same formulas, same order of floating-point operations as the Python plant
+ * The physics (signals, payload, actuator, acceleration) is the shared kernel's
+ * (fomuav_link/fractional/csrc/fomuav_frac.c: fk_acceleration, the file the Python plant runs
+ * through ctypes), fed from the FMU variables; the formulas, in the Python plant's order
  * (compiled with -ffp-contract=off: no fused multiply-add):
  *
  *   signal (signals.py)   acc = 0.0; for each term in order: acc = acc + amp * fn(omega * t + phase)
@@ -21,6 +23,10 @@
 #include <string.h>
 
 #include "plant_model.h"
+
+#if MAX_TERMS > FK_MAX_TERMS || MAX_PAYLOAD > FK_MAX_PAYLOAD
+#error "the FMU's signal terms or payload breakpoints exceed the kernel's vehicle record (fomuav_frac.h)"
+#endif
 
 #define PAYLOAD_STRIDE 3 /* payload_t_i, payload_mass_i, payload_ramp_i */
 #define TERM_STRIDE 3    /* <sig>_<axis>_i_amp, _omega, _phase */
@@ -56,53 +62,46 @@ double plant_alpha(const Plant *p) {
 #endif
 }
 
-/* f(t) (sig = 0) or d(t) (sig = 1), one axis */
-static double signal(const Plant *p, int sig, int axis, double t) {
-    double acc = 0.0;
-    int n = p->i[NTERMS[sig][axis]];
-    for (int k = 0; k < n; k++) {
-        const double *term = p->r + AMP0[sig][axis] + TERM_STRIDE * k;
-        double arg = term[1] * t + term[2];
-        double value = p->b[COS0[sig][axis] + k] ? cos(arg) : sin(arg);
-        acc = acc + term[0] * value;
-    }
-    return acc;
-}
-
-static double total_mass(const Plant *p, double t) {
-    double pm = 0.0;
-    for (int k = 0; k < p->i[VR_N_PAYLOAD]; k++) {
-        const double *bp = p->r + VR_PAYLOAD_T_1 + PAYLOAD_STRIDE * k;
-        double tb = bp[0], mass = bp[1], ramp = bp[2];
-        double end = tb + ramp;
-        if (t >= end)
-            pm = mass;
-        else if (ramp > 0.0 && t >= tb)
-            pm = pm + (mass - pm) * ((t - tb) / ramp);
-    }
-    return p->r[VR_M_U] + pm;
-}
-
-/* applied force and saturation flags at time t for the held input */
-static void actuator(const Plant *p, double t, double u[3], int sat[3]) {
-    static const int IN[3] = {VR_U_C_X, VR_U_C_Y, VR_U_C_Z};
+/* The vehicle record of the shared kernel (fomuav_frac.h) from the variables */
+static void vehicle_of(const Plant *p, FkVehicle *v) {
     static const int EFF[3] = {VR_EFFECTIVENESS_X, VR_EFFECTIVENESS_Y, VR_EFFECTIVENESS_Z};
     static const int LO[3] = {VR_SAT_LOWER_X, VR_SAT_LOWER_Y, VR_SAT_LOWER_Z};
     static const int HI[3] = {VR_SAT_UPPER_X, VR_SAT_UPPER_Y, VR_SAT_UPPER_Z};
+    memset(v, 0, sizeof *v);
     for (int a = 0; a < 3; a++) {
-        double raw = p->r[EFF[a]] * p->r[IN[a]] + signal(p, 0, a, t);
-        double lo = p->r[LO[a]], hi = p->r[HI[a]];
-        double c = raw > lo ? raw : lo; /* numpy maximum, then minimum (no NaN here) */
-        u[a] = c < hi ? c : hi;
-        sat[a] = (raw < lo) || (raw > hi);
+        v->eff[a] = p->r[EFF[a]];
+        v->lower[a] = p->r[LO[a]];
+        v->upper[a] = p->r[HI[a]];
+    }
+    v->m_u = p->r[VR_M_U];
+    for (int sig = 0; sig < 2; sig++)
+        for (int a = 0; a < 3; a++) {
+            int n = p->i[NTERMS[sig][a]];
+            v->n_terms[sig][a] = n;
+            for (int k = 0; k < n; k++) {
+                const double *term = p->r + AMP0[sig][a] + TERM_STRIDE * k;
+                v->amp[sig][a][k] = term[0];
+                v->omega[sig][a][k] = term[1];
+                v->phase[sig][a][k] = term[2];
+                v->is_cos[sig][a][k] = p->b[COS0[sig][a] + k] ? 1 : 0;
+            }
+        }
+    v->n_payload = p->i[VR_N_PAYLOAD];
+    for (int k = 0; k < p->i[VR_N_PAYLOAD]; k++) {
+        const double *bp = p->r + VR_PAYLOAD_T_1 + PAYLOAD_STRIDE * k;
+        v->pay_t[k] = bp[0];
+        v->pay_mass[k] = bp[1];
+        v->pay_ramp[k] = bp[2];
     }
 }
 
-static void acceleration(const Plant *p, double t, double acc[3], double u[3], int sat[3], double *m) {
-    actuator(p, t, u, sat);
-    *m = total_mass(p, t);
-    for (int a = 0; a < 3; a++) acc[a] = (u[a] + signal(p, 1, a, t)) / *m;
-    acc[2] -= p->r[VR_G];
+static void acceleration(const Plant *p, const FkVehicle *veh, double t, double acc[3], double u[3], int sat[3],
+                         double *m) {
+    static const int IN[3] = {VR_U_C_X, VR_U_C_Y, VR_U_C_Z};
+    const double uc[3] = {p->r[IN[0]], p->r[IN[1]], p->r[IN[2]]};
+    int64_t s64[3];
+    fk_acceleration(veh, p->r[VR_G], uc, t, acc, u, s64, m);
+    for (int a = 0; a < 3; a++) sat[a] = (int)s64[a];
 }
 
 static void set_outputs(Plant *p, double m, const double u[3], const int sat[3]) {
@@ -203,7 +202,9 @@ int plant_start(Plant *p, const fmi2CallbackFunctions *cb, double stop_time, cha
     p->j = 0;
     double u[3] = {0.0, 0.0, 0.0};
     int sat[3] = {0, 0, 0};
-    set_outputs(p, total_mass(p, 0.0), u, sat);
+    FkVehicle veh;
+    vehicle_of(p, &veh);
+    set_outputs(p, fk_total_mass(&veh, 0.0), u, sat);
     return 0;
 }
 
@@ -213,12 +214,14 @@ int plant_advance(Plant *p, const fmi2CallbackFunctions *cb, long nsub, char *ms
     double acc0[3], acc1[3], u[3], m;
     int sat[3];
     double x[3], v[3], vn[3], ix[3], iv[3];
+    FkVehicle veh;
+    vehicle_of(p, &veh);
     memcpy(x, p->x, sizeof x);
     memcpy(v, p->v, sizeof v);
     long j = p->j;
-    acceleration(p, (double)j * h, acc0, u, sat, &m);
+    acceleration(p, &veh, (double)j * h, acc0, u, sat, &m);
     for (long s = 0; s < nsub; s++, j++) {
-        acceleration(p, (double)(j + 1) * h, acc1, u, sat, &m);
+        acceleration(p, &veh, (double)(j + 1) * h, acc1, u, sat, &m);
         const char *err = rl_step(&p->iv, cb, acc0, acc1, iv);
         if (!err) {
             for (int a = 0; a < 3; a++) vn[a] = p->r[V0[a]] + iv[a];

@@ -1,8 +1,10 @@
 /* Online Riemann-Liouville integral, product-integration trapezoid (see rl_integral.h).
  *
- * A literal transcription of fomuav_link/fractional (kernels.py: trapezoid_weights,
- * phi_start, phi_end; soe.py: build_soe steps (1)-(27); memory.py: FullHistory,
- * SOEHistory; operators.py: RLIntegral), same operations in the same order.
+ * The tables are a literal transcription of fomuav_link/fractional (kernels.py:
+ * trapezoid_weights, phi_start, phi_end; soe.py: build_soe steps (1)-(27)), same operations in
+ * the same order. The steps themselves (memory.py: FullHistory, SOEHistory; operators.py:
+ * RLIntegral) are NOT transcribed: they call the shared kernel fomuav_frac.c (fk_rl_step,
+ * fk_full_lagged), the very file the Python operators run through ctypes.
  *
  *   I(t_{n+1}) = (Wa[0]*a_n + Wb[0]*b_n) + lagged,   Wa[m] = h**b A_m, Wb[m] = h**b B_m
  *
@@ -31,11 +33,13 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define N_NEAR 10         /* soe.py N_NEAR */
-#define SERIES_FROM 4     /* kernels.py _SERIES_FROM */
-#define SERIES_TERMS 40   /* kernels.py _SERIES_TERMS */
-#define PHI_TERMS 20      /* kernels.py _PHI_TERMS */
-#define PHI_SERIES_BELOW 1.0
+/* the constants of the Python numerics, generated from them (fomuav_frac_constants.h) */
+#define N_NEAR FK_N_NEAR
+#define SERIES_FROM FK_SERIES_FROM
+#define SERIES_TERMS FK_SERIES_TERMS
+#define PHI_TERMS FK_PHI_TERMS
+#define PHI_SERIES_BELOW FK_PHI_SERIES_BELOW
+#define SOE_SPARE FK_SOE_SPARE
 
 static const char *grow(const fmi2CallbackFunctions *cb, double **p, long *cap, long need, long width) {
     if (need <= *cap) return 0;
@@ -192,33 +196,44 @@ const char *rl_init(RLIntegral *rl, const fmi2CallbackFunctions *cb, double beta
     const char *err = build_soe(cb, beta, h, horizon, tol, N_NEAR, &rl->rates, &rl->weights, &rl->L);
     if (err) return err;
     int L = rl->L;
+    const long M = N_NEAR - 1, R = M > SOE_SPARE ? M : SOE_SPARE;
     rl->n_near = N_NEAR;
     rl->na = alloc_doubles(cb, N_NEAR);
     rl->nb = alloc_doubles(cb, N_NEAR);
     rl->decay = alloc_doubles(cb, L);
-    rl->ca = alloc_doubles(cb, L);
-    rl->cb = alloc_doubles(cb, L);
+    rl->F = alloc_doubles(cb, 2L * L);
     rl->modes = alloc_doubles(cb, 3L * L);
-    rl->hist = alloc_doubles(cb, 6L * (N_NEAR - 1));
-    if (!rl->na || !rl->nb || !rl->decay || !rl->ca || !rl->cb || !rl->modes || !rl->hist) {
+    rl->wnear = alloc_doubles(cb, 2 * M);
+    rl->hist = alloc_doubles(cb, 6 * (R + (M > 1 ? M : 1)));
+    if (!rl->na || !rl->nb || !rl->decay || !rl->F || !rl->modes || !rl->wnear || !rl->hist) {
         rl_free(rl, cb);
         return "out of memory (SOE state)";
     }
     trapezoid_weights(beta, 0, N_NEAR, scale, rl->na, rl->nb);
+    for (long p = 0; p < M; p++) {
+        rl->wnear[2 * p] = rl->na[p + 1];
+        rl->wnear[2 * p + 1] = rl->nb[p + 1];
+    }
     for (int l = 0; l < L; l++) {
         double z = rl->rates[l] * h;
         double damp = exp(-z * (double)N_NEAR);
         double wd = rl->weights[l] * h;
         rl->decay[l] = exp(-z);
-        rl->ca[l] = (wd * phi_start(z)) * damp;
-        rl->cb[l] = (wd * phi_end(z)) * damp;
+        rl->F[l] = (wd * phi_start(z)) * damp;
+        rl->F[L + l] = (wd * phi_end(z)) * damp;
     }
+    memset(rl->modes, 0, sizeof(double) * 3 * (size_t)L);
+    memset(rl->hist, 0, sizeof(double) * 6 * (size_t)(R + (M > 1 ? M : 1)));
+    rl->st[0] = R;
+    rl->st[1] = 0;
+    FkSoe k = {M, 2, 3, L, R, rl->hist, rl->modes, rl->wnear, rl->F, rl->decay, rl->st};
+    rl->k = k;
     return 0;
 }
 
 void rl_free(RLIntegral *rl, const fmi2CallbackFunctions *cb) {
-    double **arrays[] = {&rl->hist, &rl->wa, &rl->wb, &rl->rates, &rl->weights, &rl->ca,
-                         &rl->cb, &rl->decay, &rl->modes, &rl->na, &rl->nb};
+    double **arrays[] = {&rl->hist, &rl->wa, &rl->wb, &rl->rates, &rl->weights, &rl->F,
+                         &rl->wnear, &rl->decay, &rl->modes, &rl->na, &rl->nb};
     for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) {
         fomuav_free(cb, *arrays[i]);
         *arrays[i] = 0;
@@ -237,28 +252,6 @@ static const char *full_weights(RLIntegral *rl, const fmi2CallbackFunctions *cb,
     return 0;
 }
 
-/* numpy's pairwise summation (umath loops: blocks of 128, 8 accumulators) of t[0..n) */
-static double pairwise_sum(const double *t, long n) {
-    if (n < 8) {
-        double res = 0.0;
-        for (long i = 0; i < n; i++) res += t[i];
-        return res;
-    }
-    if (n <= 128) {
-        double r[8];
-        for (int k = 0; k < 8; k++) r[k] = t[k];
-        long i;
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (int k = 0; k < 8; k++) r[k] += t[i + k];
-        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; i++) res += t[i];
-        return res;
-    }
-    long n2 = n / 2;
-    n2 -= n2 % 8;
-    return pairwise_sum(t, n2) + pairwise_sum(t + n2, n - n2);
-}
-
 static const char *step_full(RLIntegral *rl, const fmi2CallbackFunctions *cb, const double a[3], const double b[3],
                              double out[3]) {
     long n = rl->n;
@@ -267,14 +260,9 @@ static const char *step_full(RLIntegral *rl, const fmi2CallbackFunctions *cb, co
     if (err) return err;
     double *terms = alloc_doubles(cb, n);
     if (!terms) return "out of memory (full memory sum)";
-    for (int c = 0; c < 3; c++) {
-        for (long j = 0; j < n; j++) {
-            long m = n - j; /* record j has lag n - j */
-            terms[j] = rl->hist[6 * j + c] * rl->wa[m] + rl->hist[6 * j + 3 + c] * rl->wb[m];
-        }
-        double lagged = pairwise_sum(terms, n);
-        out[c] = (rl->wa[0] * a[c] + rl->wb[0] * b[c]) + lagged;
-    }
+    double lagged[3]; /* record j, channel c, sample p at hist[6 j + 3 c + p] */
+    fk_full_lagged(2, 3, n, rl->hist, 3, 1, 6, rl->wa, rl->wb, terms, lagged);
+    for (int c = 0; c < 3; c++) out[c] = (rl->wa[0] * a[c] + rl->wb[0] * b[c]) + lagged[c];
     fomuav_free(cb, terms);
     double *e = rl->hist + 6 * n;
     for (int c = 0; c < 3; c++) {
@@ -282,39 +270,6 @@ static const char *step_full(RLIntegral *rl, const fmi2CallbackFunctions *cb, co
         e[3 + c] = b[c];
     }
     return 0;
-}
-
-static void step_soe(RLIntegral *rl, const double a[3], const double b[3], double out[3]) {
-    int nn = rl->n_near, L = rl->L;
-    double *buf = rl->hist; /* buf[p] = (a0 a1 a2 b0 b1 b2), p = 0 .. n_near-2 */
-    for (int c = 0; c < 3; c++) {
-        /* one sequential sum: near terms by lag, then the modes (memory.py, cumsum) */
-        double S = 0.0;
-        int first = 1;
-        for (int p = 0; p < nn - 1; p++, first = 0) {
-            double t = rl->na[p + 1] * buf[6 * p + c] + rl->nb[p + 1] * buf[6 * p + 3 + c];
-            S = first ? t : S + t;
-        }
-        for (int l = 0; l < L; l++, first = 0) S = first ? rl->modes[3 * l + c] : S + rl->modes[3 * l + c];
-        out[c] = (rl->na[0] * a[c] + rl->nb[0] * b[c]) + S;
-    }
-    /* commit */
-    double oa[3], ob[3];
-    for (int c = 0; c < 3; c++) {
-        oa[c] = nn > 1 ? buf[6 * (nn - 2) + c] : a[c];
-        ob[c] = nn > 1 ? buf[6 * (nn - 2) + 3 + c] : b[c];
-    }
-    for (int l = 0; l < L; l++)
-        for (int c = 0; c < 3; c++) {
-            double x = rl->ca[l] * oa[c] + rl->cb[l] * ob[c];
-            rl->modes[3 * l + c] = rl->decay[l] * rl->modes[3 * l + c] + x;
-        }
-    for (int p = nn - 2; p >= 1; p--) memcpy(buf + 6 * p, buf + 6 * (p - 1), 6 * sizeof(double));
-    if (nn > 1)
-        for (int c = 0; c < 3; c++) {
-            buf[c] = a[c];
-            buf[3 + c] = b[c];
-        }
 }
 
 const char *rl_step(RLIntegral *rl, const fmi2CallbackFunctions *cb, const double gs[3], const double ge[3],
@@ -326,7 +281,13 @@ const char *rl_step(RLIntegral *rl, const fmi2CallbackFunctions *cb, const doubl
             out[c] = rl->sum[c];
         }
     } else if (rl->soe) {
-        step_soe(rl, gs, ge, out);
+        rl->k.state = rl->st; /* the struct may have been moved (a copied instance) */
+        if (fk_rl_step(&rl->k, rl->na[0], rl->nb[0], gs, ge, out)) { /* not finite: commit anyway */
+            double *slot = fk_soe_slot(&rl->k);
+            memcpy(slot, gs, 3 * sizeof(double));
+            memcpy(slot + 3, ge, 3 * sizeof(double));
+            fk_soe_commit(&rl->k);
+        }
     } else {
         const char *err = step_full(rl, cb, gs, ge, out);
         if (err) return err;
@@ -339,8 +300,8 @@ void rl_write(const RLIntegral *rl, Writer *w) {
     w_long(w, rl->n);
     w_doubles(w, rl->sum, 3);
     if (rl->beta == 1.0) return;
-    if (rl->soe) {
-        w_doubles(w, rl->hist, (size_t)(6 * (rl->n_near - 1)));
+    if (rl->soe) { /* the near window, lag 1 first, then the modes */
+        w_doubles(w, rl->hist + 6 * rl->st[0], (size_t)(6 * (rl->n_near - 1)));
         w_doubles(w, rl->modes, (size_t)(3 * rl->L));
     } else {
         w_doubles(w, rl->hist, (size_t)(6 * rl->n));
@@ -353,7 +314,9 @@ const char *rl_read(RLIntegral *rl, const fmi2CallbackFunctions *cb, Reader *r) 
     if (r->failed || n < 0) return "state truncated (integral)";
     if (rl->beta != 1.0) {
         if (rl->soe) {
-            r_doubles(r, rl->hist, (size_t)(6 * (rl->n_near - 1)));
+            rl->st[0] = rl->k.R;
+            rl->st[1] = n;
+            r_doubles(r, rl->hist + 6 * rl->st[0], (size_t)(6 * (rl->n_near - 1)));
             r_doubles(r, rl->modes, (size_t)(3 * rl->L));
         } else {
             const char *err = grow(cb, &rl->hist, &rl->cap, n, 6);

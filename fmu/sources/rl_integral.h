@@ -8,6 +8,7 @@
 #define FOMUAV_RL_INTEGRAL_H
 
 #include "buffer.h"
+#include "fomuav_frac.h"
 
 typedef struct {
     /* configuration */
@@ -30,9 +31,13 @@ typedef struct {
     int n_near;
     int L;
     double *rates, *weights; /* (L,) */
-    double *ca, *cb, *decay; /* (L,) per-mode coefficients of g_start, g_end and exp(-s h) */
-    double *modes;           /* (L, 3) */
     double *na, *nb;         /* (n_near,) exact near-field weights */
+    /* the SOE history in the layout of the shared kernel (fomuav_frac.h, FkSoe): near window in
+     * hist (R + n_near - 1 records of (a0 a1 a2 b0 b1 b2)), modes (L, 3), near weights wnear
+     * (n_near - 1, 2) of lags 1 .., entries F (2, L), decay (L,), st = [pos, n] */
+    double *modes, *wnear, *F, *decay;
+    int64_t st[2];
+    FkSoe k;
 } RLIntegral;
 
 /* Returns 0 on success, or a static message naming what is wrong. */

@@ -117,6 +117,7 @@ class RLCascade:
         self._sums = np.zeros((2, P1))  # order 1: the running sums of Iy, Iz
         self._t1 = np.empty(P1)
         self._t2 = np.empty(P1)
+        self._scratch = np.empty(2 * P1)
         if self._hist is not None:
             self._hist.reset()
 
@@ -134,6 +135,16 @@ class RLCascade:
             raise ConfigError(f"f must have shape (S + 1, *{self.shape}) with S >= 1, got {f.shape}")
         S = f.shape[0] - 1
         ff = f.reshape(S + 1, self._P1)
+        ck = self._hist.c_kernel() if self._fast else None
+        if ck is not None:  # _advance_soe in C (csrc/fomuav_frac.c: fk_cascade_soe), one call
+            ff = np.ascontiguousarray(ff)
+            ck[0].cascade_soe(
+                ck[1], S, self._w0a, self._w0b, ff.ctypes.data, self._y0f.ctypes.data, self._z0f.ctypes.data,
+                self._y.ctypes.data, self._z.ctypes.data, self._scratch.ctypes.data,
+            )  # fmt: skip
+            self._f_last = ff[-1].copy()
+            self._n += S
+            return self._y.reshape(self.shape).copy(), self._z.reshape(self.shape).copy()
         T0 = self._w0a * ff[:-1]  # the lag-0 term of Iy for every step: Wa0*f_start + Wb0*f_end
         T0 += self._w0b * ff[1:]
         if self._hist is None:

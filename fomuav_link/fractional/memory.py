@@ -48,6 +48,7 @@ over a longer buffer; the values are those above.)
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -55,6 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ._ckernel import FkSoe, Kernel, kernel
 
 __all__ = [
     "sequential_rows",
@@ -242,13 +244,23 @@ class FullHistory(History):
             return np.zeros(self._shape)
         self._ensure(n + 1)
         r = self._P if rows is None else rows
+        out = np.zeros(self._P)
+        k = kernel() if self._C <= 2 else None
+        if k is not None:  # the same sum in C (csrc/fomuav_frac.c: fk_full_lagged)
+            cap, W = self._rec.shape[-1], self._Wfwd
+            w0 = W.ctypes.data
+            w1 = w0 + 8 * W.shape[1] if self._C == 2 else w0
+            k.full_lagged(
+                self._C, r, n, self._rec.ctypes.data, self._P * cap, cap, 1, w0, w1, self._tmp.ctypes.data,
+                out.ctypes.data,
+            )  # fmt: skip
+            return out.reshape(self._shape)
         top = self._Wrev.shape[1] - 1
         acc, t = self._tmp[0, :r, :n], self._tmp[1, :r, :n]
         np.multiply(self._rec[0, :r, :n], self._Wrev[0, top - n : top], out=acc)  # record j has lag n - j
         for c in range(1, self._C):
             np.multiply(self._rec[c, :r, :n], self._Wrev[c, top - n : top], out=t)
             acc += t
-        out = np.zeros(self._P)
         out[:r] = np.add.reduce(acc, axis=-1)
         return out.reshape(self._shape)
 
@@ -313,11 +325,46 @@ class SOEHistory(History):
         self.n_exponentials = int(self._E.shape[0])
         self._R = max(_SPARE, self._M)
         self._Ef = np.ascontiguousarray(np.broadcast_to(self._E, (self.n_exponentials, self._P)))
+        self._st = np.zeros(2, dtype=np.int64)  # [pos, n]: shared with the C kernel
         self.reset()
+
+    @property
+    def _pos(self) -> int:
+        return int(self._st[0])
+
+    @_pos.setter
+    def _pos(self, value: int) -> None:
+        self._st[0] = value
+
+    @property
+    def _n(self) -> int:
+        return int(self._st[1])
+
+    @_n.setter
+    def _n(self, value: int) -> None:
+        self._st[1] = value
 
     @property
     def n(self) -> int:
         return self._n
+
+    def c_kernel(self) -> tuple[Kernel, int] | None:
+        """The C kernel and the address of an ``FkSoe`` over this history's arrays (its layout is
+        this class's), or None on the numpy path. Valid until the arrays are reallocated."""
+        ctx = self._ctx
+        if ctx is None:
+            k = kernel()
+            if k is None:
+                ctx = self._ctx = (None, 0, None)
+            else:
+                M, P = self._M, self._P
+                fk = FkSoe(
+                    M, self._C, P, self.n_exponentials, self._R, self._buf.ctypes.data,
+                    self._work.ctypes.data + 8 * M * P, self._Wn.ctypes.data, self._F.ctypes.data,
+                    self._E.ctypes.data, self._st.ctypes.data,
+                )  # fmt: skip
+                ctx = self._ctx = (k, ctypes.addressof(fk), fk, self._S.ctypes.data)
+        return None if ctx[0] is None else (ctx[0], ctx[1])
 
     @property
     def n_near(self) -> int:
@@ -327,6 +374,7 @@ class SOEHistory(History):
     def reset(self) -> None:
         M, L, P, C = self._M, self.n_exponentials, self._P, self._C
         self._n = 0
+        self._ctx: tuple | None = None  # c_kernel(): built on first use over these arrays
         self._buf = np.zeros((self._R + max(M, 1), C, P))  # M == 0: one scratch slot
         self._pos = self._R
         self._work = np.zeros((M + L, P))
@@ -338,6 +386,10 @@ class SOEHistory(History):
 
     def lagged(self) -> np.ndarray:
         """The lagged sum, shape ``shape`` (an internal buffer: valid until the next call)."""
+        ck = self.c_kernel()
+        if ck is not None:
+            ck[0].soe_lagged(ck[1], self._P, self._ctx[3])
+            return self._S_shaped
         M, C = self._M, self._C
         work = self._work
         if work.shape[0] == 0:
@@ -377,6 +429,7 @@ class SOEHistory(History):
             buf = np.zeros((count + M,) + self._buf.shape[1:])
             buf[count : count + M] = self._buf[pos : pos + M]
             self._buf, self._R, self._pos = buf, count, count
+            self._ctx = None
         elif self._pos < count:
             self._move_up()
         pos = self._pos
@@ -392,6 +445,10 @@ class SOEHistory(History):
         self._pos = R
 
     def commit_slot(self) -> None:
+        ck = self.c_kernel()
+        if ck is not None:
+            ck[0].soe_commit(ck[1])
+            return
         M, C = self._M, self._C
         if self.n_exponentials:
             old = self._buf[self._pos + M - 1] if M else self._buf[0]  # (C, P): lag M leaves the near field

@@ -137,11 +137,27 @@ def make_rl_history(
     return SOEHistory(near, exp_libm(-z), C, shape), near[:, 0]
 
 
+class _KernelIO:
+    """Fixed input/output buffers of one operator for the C kernel, with their addresses
+    (taking an array's address costs more than copying a few numbers into a fixed one)."""
+
+    __slots__ = ("a", "b", "out", "pa", "pb", "pout")
+
+    def __init__(self, shape: tuple):
+        self.a, self.b, self.out = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.pa, self.pb, self.pout = self.a.ctypes.data, self.b.ctypes.data, self.out.ctypes.data
+
+
 class _Online:
     """Shared plumbing: step count, last sample, history backend, state dicts."""
 
     shape: tuple
     _hist: History | None
+    _io: _KernelIO | None = None
+
+    def _make_io(self) -> _KernelIO:
+        self._io = _KernelIO(self.shape)
+        return self._io
 
     @property
     def n(self) -> int:
@@ -231,6 +247,19 @@ class RLIntegral(_Online):
         # a_name: how to name ``a`` if it is not finite (None: already checked); ``b`` is "g_end"
         # for step() and "g" for push(). A NaN/Inf input makes ``out`` non-finite (the lag-0
         # weights are > 0), so one check of ``out`` replaces two of the inputs.
+        ck = self._hist.c_kernel() if isinstance(self._hist, SOEHistory) else None
+        if ck is not None:  # the same update in C (csrc/fomuav_frac.c: fk_rl_step), one call
+            io = self._io or self._make_io()
+            np.copyto(io.a, a)
+            np.copyto(io.b, b)
+            if ck[0].rl_step(ck[1], self._w0a, self._w0b, io.pa, io.pb, io.pout):
+                if a_name is not None:  # not finite: nothing committed yet; name the input
+                    check_sample(a, self.shape, a_name)
+                check_sample(b, self.shape, "g_end" if a_name is not None else "g")
+                self._hist.commit(a, b)  # finite inputs, overflowing output: as numpy, go on
+            self._n += 1
+            self._last = b
+            return io.out.copy()
         if self.order == 0.0:
             out = b.copy()
         elif self._hist is None:
@@ -288,6 +317,7 @@ class CaputoDerivative(_Online):
             self._hist, self._w0 = make_rl_history(
                 "l1", 1.0 - self.order, self.dt, self.shape, self.memory, tol, horizon
             )
+        self._w0c = float(self._w0[0]) if self._hist is not None else 0.0
         self.reset()
 
     def push(self, y: object) -> np.ndarray:
@@ -296,6 +326,17 @@ class CaputoDerivative(_Online):
         if self._last is None:
             self._last = check_sample(x, self.shape, "y")
             return np.zeros(self.shape)
+        ck = self._hist.c_kernel() if isinstance(self._hist, SOEHistory) else None
+        if ck is not None:  # the same update in C (csrc/fomuav_frac.c: fk_l1_step), one call
+            io = self._io or self._make_io()
+            np.copyto(io.a, x)
+            np.copyto(io.b, self._last)
+            if ck[0].l1_step(ck[1], self._w0c, io.pa, io.pb, io.pout):
+                check_sample(x, self.shape, "y")  # not finite: nothing committed; name the input
+                self._hist.commit(np.asarray(x - self._last))
+            self._last = x
+            self._n += 1
+            return io.out.copy()
         d = np.asarray(x - self._last)
         out = np.asarray(d / self.dt if self._hist is None else self._w0[0] * d + self._hist.lagged())
         if not all_finite(out):  # a NaN/Inf sample makes d, and out, non-finite

@@ -38,6 +38,8 @@ class PayloadSchedule:
 
     def __init__(self, schedules: Sequence[Sequence[PayloadBreakpoint]], m_u: float | Sequence[float] = 0.0):
         schedules = tuple(tuple(s) for s in schedules)
+        self.schedules = schedules
+        """The breakpoints of each vehicle, as given (tuples)."""
         if not schedules:
             raise ConfigError("schedules: need at least one vehicle's payload schedule")
         n = len(schedules)

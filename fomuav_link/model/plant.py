@@ -36,6 +36,7 @@ the two integrals run fused in one :class:`fomuav_link.fractional.RLCascade` (on
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,6 +46,7 @@ import numpy as np
 
 from ..errors import ConfigError, NumericalError
 from ..fractional import MemorySpec, RLCascade
+from ..fractional._ckernel import MAX_PAYLOAD, MAX_TERMS, FkVehicle, kernel
 from ..scenario import Scenario
 from .actuator import Actuator
 from .payload import PayloadSchedule
@@ -205,6 +207,47 @@ def check_command(u_c: Any, k: Any, expected_k: int, vehicle_ids: Sequence[int])
     return u
 
 
+class _CPlant:
+    """The plant's parameters as C ``FkVehicle`` records and the fixed buffers of ``fk_plant_acc``
+    (the accelerations of a control step in the compiled kernel, same operations as the numpy
+    code of :meth:`FractionalPlant.step`)."""
+
+    def __init__(self, params: PlantParams, substeps: int):
+        n = params.n
+        self.vehicles = (FkVehicle * n)()
+        act = params.actuator
+        for r in range(n):
+            v = self.vehicles[r]
+            for a in range(3):
+                v.eff[a], v.lower[a], v.upper[a] = act.effectiveness[r, a], act.lower[r, a], act.upper[r, a]
+            v.m_u = params.m_u[r]
+            for q, sig in enumerate((act.bias.signals[r], params.disturbance.signals[r])):
+                for a, terms in enumerate(sig.axes()):
+                    v.n_terms[q][a] = len(terms)
+                    for t, term in enumerate(terms):
+                        v.amp[q][a][t], v.omega[q][a][t], v.phase[q][a][t] = term.amp, term.omega, term.phase
+                        v.is_cos[q][a][t] = term.fn == "cos"
+            sched = params.payload.schedules[r]
+            v.n_payload = len(sched)
+            for b, bp in enumerate(sched):
+                v.pay_t[b], v.pay_mass[b], v.pay_ramp[b] = bp.t, bp.mass, bp.ramp
+        self.p_vehicles = ctypes.addressof(self.vehicles)
+        self.uc = np.zeros((n, 3))
+        self.acc = np.zeros((substeps + 1, n, 3))
+        self.u = np.zeros((n, 3))
+        self.sat = np.zeros((n, 3), dtype=np.int64)
+        self.m = np.zeros(n)
+        self.p_uc, self.p_acc = self.uc.ctypes.data, self.acc.ctypes.data
+        self.p_u, self.p_sat, self.p_m = self.u.ctypes.data, self.sat.ctypes.data, self.m.ctypes.data
+
+    @staticmethod
+    def fits(params: PlantParams) -> bool:
+        """Whether every vehicle fits the C record (terms per axis, payload breakpoints)."""
+        sigs = params.actuator.bias.signals + params.disturbance.signals
+        terms = max(len(axis) for sig in sigs for axis in sig.axes())
+        return terms <= MAX_TERMS and max(len(s) for s in params.payload.schedules) <= MAX_PAYLOAD
+
+
 class FractionalPlant:
     """The plant of ``params.n`` vehicles, stepped at the control rate.
 
@@ -254,6 +297,7 @@ class FractionalPlant:
         self._payload_override = np.full(n, np.nan)  # NaN: the schedule
         self._scale = np.ones((2 * n, 3))  # rows of f (bias) then d (disturbance)
         self._scaled = False
+        self._c: _CPlant | bool | None = False  # the C record of the parameters: (re)built on the next step
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vehicle_ids: Sequence[int] | None = None) -> FractionalPlant:
@@ -318,6 +362,20 @@ class FractionalPlant:
         u_c = self._check_command(u_c, k)  # the one validation of the step: the rest is finite
         p = self.params
         j0 = k * self.substeps
+        if self._c is False:
+            self._c = _CPlant(p, self.substeps) if kernel() is not None and _CPlant.fits(p) else None
+        c = None if self._scaled or self._overridden else self._c  # live scales, payload: the numpy path
+        if c is not None:  # the accelerations in C (fk_plant_acc: the operations below, same order)
+            np.copyto(c.uc, u_c)
+            kernel().plant_acc(
+                c.p_vehicles, p.n, p.g, c.p_uc, j0, self.substeps, self.h, c.p_acc, c.p_u, c.p_sat, c.p_m
+            )
+            v, x = self._cascade.advance(c.acc)
+            self._check_state(x, v, k)
+            self._k = k + 1
+            return PlantOutput(
+                k=k + 1, t=(k + 1) * self.dt, x=x, v=v, m_true=c.m.copy(), u_applied=c.u.copy(), saturated=c.sat != 0
+            )
         ts = [(j0 + i) * self.h for i in range(self.substeps + 1)]
         fd = self._signals.values(ts)  # (substeps + 1, 2n, 3): f(t) rows, then d(t) rows
         if self._scaled:
@@ -330,11 +388,7 @@ class FractionalPlant:
         acc = (act.u + fd[:, n:]) / m[..., None]  # (substeps + 1, n, 3), every substep end
         acc[..., 2] -= p.g
         v, x = self._cascade.advance(acc)  # the substeps of the module docstring, in order
-        if not _all_finite(x, v):
-            rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
-            raise NumericalError(
-                f"plant state non-finite at step {k + 1} for vehicle(s) {[p.vehicle_ids[r] for r in rows]}"
-            )
+        self._check_state(x, v, k)
         self._k = k + 1
         return PlantOutput(
             k=k + 1,
@@ -367,6 +421,7 @@ class FractionalPlant:
         act = self.params.actuator
         if not math.isfinite(value):
             raise ConfigError(f"value: {name} must be finite, got {value}")
+        self._c = False  # the C record of the parameters is rebuilt from the new values
         if name == "payload":
             if value < 0:
                 raise ConfigError(f"value: payload must be >= 0 kg, got {value}")
@@ -413,6 +468,13 @@ class FractionalPlant:
             return
         entries = (rows[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
         self._cascade.restart(entries, np.asarray(v, dtype=float).reshape(-1), np.asarray(x, dtype=float).reshape(-1))
+
+    def _check_state(self, x: np.ndarray, v: np.ndarray, k: int) -> None:
+        if not _all_finite(x, v):
+            rows = np.flatnonzero(~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)))
+            raise NumericalError(
+                f"plant state non-finite at step {k + 1} for vehicle(s) {[self.params.vehicle_ids[r] for r in rows]}"
+            )
 
     def get_state(self) -> dict:
         """A snapshot (copies) from which :meth:`set_state` restores bit-identically: ``k``, ``x``,

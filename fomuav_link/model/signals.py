@@ -81,6 +81,11 @@ class SinusoidSignal:
         return self._n
 
     @property
+    def signals(self) -> tuple[AxisSignal, ...]:
+        """The signal of each vehicle, as given."""
+        return self._signals
+
+    @property
     def n_terms(self) -> int:
         """Number of distinct ``fn(omega t + phase)`` terms evaluated per call."""
         return len(self._terms)

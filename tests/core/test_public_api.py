@@ -57,13 +57,14 @@ def test_the_core_imports_no_process_package():
 
 
 def test_numerics_import_nothing_else_of_ours():
+    """fractional imports of ours only errors and _cbuild (the compile rule of its C kernel, stdlib only)."""
     import subprocess
     import sys
 
     code = (
         "import sys, fomuav_link.fractional;"
         "bad = [m for m in sys.modules if m.startswith('fomuav_link.') and not m.startswith("
-        "('fomuav_link.fractional', 'fomuav_link.errors'))];"
+        "('fomuav_link.fractional', 'fomuav_link.errors', 'fomuav_link._cbuild'))];"
         "print(bad); sys.exit(1 if bad else 0)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 import fmpy
 import pytest
 from fmpy.validation import validate_fmu
-from fomuav_link.fmu.build import SOURCES_DIR, build_fmu, cached_fmu, find_compiler
+from fomuav_link.fmu.build import SOURCES_DIR, build_fmu, cached_fmu, find_compiler, source_files
 from fomuav_link.fmu.variables import VARIABLES, VARIANTS, render_header
 
 from fomuav_link import cli
@@ -44,7 +44,7 @@ def test_package_holds_binary_sources_and_description(fractional_fmu):
         names = set(zf.namelist())
     assert "modelDescription.xml" in names
     assert "binaries/linux64/FractionalUAVPlant.so" in names
-    want = {f"sources/{p.name}" for p in SOURCES_DIR.iterdir() if p.suffix in (".c", ".h")}
+    want = {f"sources/{p.name}" for p in source_files()}  # fmu/sources and the shared kernel
     assert want and want <= names
 
 

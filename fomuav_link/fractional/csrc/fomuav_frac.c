@@ -1,0 +1,221 @@
+/* The fractional memory kernel (see fomuav_frac.h for the layouts and the arithmetic). */
+#include "fomuav_frac.h"
+
+#include <math.h>
+#include <string.h>
+
+#define FK_VERSION 1
+
+int64_t fk_version(void) { return FK_VERSION; }
+
+int64_t fk_sizeof_vehicle(void) { return (int64_t)sizeof(FkVehicle); }
+
+/* S of samples [p_start, p_end) into out[0 ..): rows in order, each added to every sample (the
+   order of the additions of one sample is that of the header; the inner loop is contiguous) */
+static void lagged_range(const FkSoe *h, int64_t p_start, int64_t p_end, double *out) {
+    const int64_t M = h->M, C = h->C, P = h->P, L = h->L, n = p_end - p_start;
+    const double *win = h->buf + h->state[0] * C * P + p_start;
+    if (M + L == 0) {
+        for (int64_t q = 0; q < n; q++) out[q] = 0.0;
+        return;
+    }
+    for (int64_t m = 0; m < M; m++) {
+        const double *r = win + m * C * P;
+        const double w0 = h->W[m * C];
+        if (C == 2) { /* the trapezoid's two channels, the common case */
+            const double w1 = h->W[m * C + 1];
+            if (m == 0)
+                for (int64_t q = 0; q < n; q++) out[q] = w0 * r[q] + w1 * r[P + q];
+            else
+                for (int64_t q = 0; q < n; q++) out[q] = out[q] + (w0 * r[q] + w1 * r[P + q]);
+            continue;
+        }
+        for (int64_t q = 0; q < n; q++) {
+            double t = w0 * r[q];
+            for (int64_t c = 1; c < C; c++) t = t + h->W[m * C + c] * r[c * P + q];
+            out[q] = m == 0 ? t : out[q] + t;
+        }
+    }
+    for (int64_t l = 0; l < L; l++) {
+        const double *Hl = h->H + l * P + p_start;
+        if (M == 0 && l == 0)
+            for (int64_t q = 0; q < n; q++) out[q] = Hl[q];
+        else
+            for (int64_t q = 0; q < n; q++) out[q] = out[q] + Hl[q];
+    }
+}
+
+void fk_soe_lagged(const FkSoe *h, int64_t P1, double *out) { lagged_range(h, 0, P1, out); }
+
+double *fk_soe_slot(FkSoe *h) {
+    const int64_t M = h->M, CP = h->C * h->P;
+    if (M == 0) return h->buf; /* a scratch slot: the record goes straight into the modes */
+    if (h->state[0] == 0) {   /* move the window back up */
+        memmove(h->buf + h->R * CP, h->buf, (size_t)(M * CP) * sizeof(double));
+        h->state[0] = h->R;
+    }
+    return h->buf + (h->state[0] - 1) * CP;
+}
+
+void fk_soe_commit(FkSoe *h) {
+    const int64_t M = h->M, C = h->C, P = h->P, L = h->L;
+    if (L) {
+        const double *old = M ? h->buf + (h->state[0] + M - 1) * C * P : h->buf;
+        for (int64_t l = 0; l < L; l++) {
+            const double E = h->E[l];
+            double *Hl = h->H + l * P;
+            const double f0 = h->F[l];
+            if (C == 2) {
+                const double f1 = h->F[L + l];
+                for (int64_t p = 0; p < P; p++) Hl[p] = Hl[p] * E + (f0 * old[p] + f1 * old[P + p]);
+                continue;
+            }
+            for (int64_t p = 0; p < P; p++) {
+                double x = f0 * old[p];
+                for (int64_t c = 1; c < C; c++) x = x + h->F[c * L + l] * old[c * P + p];
+                Hl[p] = Hl[p] * E + x;
+            }
+        }
+    }
+    if (M) h->state[0] -= 1;
+    h->state[1] += 1;
+}
+
+static int all_finite(const double *x, int64_t n) {
+    for (int64_t i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+int fk_rl_step(FkSoe *h, double w0a, double w0b, const double *a, const double *b, double *out) {
+    const int64_t P = h->P;
+    fk_soe_lagged(h, P, out);
+    for (int64_t p = 0; p < P; p++) out[p] = (w0a * a[p] + w0b * b[p]) + out[p];
+    if (!all_finite(out, P)) return 1;
+    double *slot = fk_soe_slot(h);
+    memcpy(slot, a, (size_t)P * sizeof(double));
+    memcpy(slot + P, b, (size_t)P * sizeof(double));
+    fk_soe_commit(h);
+    return 0;
+}
+
+int fk_l1_step(FkSoe *h, double w0, const double *y, double *last, double *out) {
+    const int64_t P = h->P;
+    fk_soe_lagged(h, P, out);
+    for (int64_t p = 0; p < P; p++) out[p] = w0 * (y[p] - last[p]) + out[p];
+    if (!all_finite(out, P)) return 1;
+    double *slot = fk_soe_slot(h);
+    for (int64_t p = 0; p < P; p++) slot[p] = y[p] - last[p];
+    fk_soe_commit(h);
+    memcpy(last, y, (size_t)P * sizeof(double));
+    return 0;
+}
+
+void fk_cascade_soe(FkSoe *h, int64_t S, double w0a, double w0b, const double *f, const double *y0,
+                    const double *z0, double *y, double *z, double *scratch) {
+    const int64_t P = h->P, P1 = P / 2;
+    for (int64_t i = 0; i < S; i++) {
+        const double *fa = f + i * P1, *fb = fa + P1;
+        const int last = i == S - 1;
+        double *slot = fk_soe_slot(h); /* (2, P): (f_i | y_j), (f_{i+1} | y_{j+1}) */
+        lagged_range(h, 0, last ? P : P1, scratch);
+        for (int64_t p = 0; p < P1; p++) {
+            const double yn = y0[p] + ((w0a * fa[p] + w0b * fb[p]) + scratch[p]);
+            if (last) z[p] = z0[p] + ((w0a * y[p] + w0b * yn) + scratch[P1 + p]);
+            slot[p] = fa[p];
+            slot[P1 + p] = y[p];
+            slot[P + p] = fb[p];
+            slot[P + P1 + p] = yn;
+            y[p] = yn;
+        }
+        fk_soe_commit(h);
+    }
+}
+
+double fk_signal(const FkVehicle *v, int sig, int axis, double t) {
+    double acc = 0.0;
+    for (int64_t k = 0; k < v->n_terms[sig][axis]; k++) {
+        const double arg = v->omega[sig][axis][k] * t + v->phase[sig][axis][k];
+        acc = acc + v->amp[sig][axis][k] * (v->is_cos[sig][axis][k] ? cos(arg) : sin(arg));
+    }
+    return acc;
+}
+
+double fk_total_mass(const FkVehicle *v, double t) {
+    double p = 0.0;
+    for (int64_t b = 0; b < v->n_payload; b++) {
+        const double tb = v->pay_t[b], mass = v->pay_mass[b], ramp = v->pay_ramp[b];
+        const double end = tb + ramp;
+        if (t >= end)
+            p = mass;
+        else if (ramp > 0.0 && t >= tb)
+            p = p + (mass - p) * ((t - tb) / ramp);
+    }
+    return v->m_u + p;
+}
+
+void fk_acceleration(const FkVehicle *v, double g, const double uc[3], double t, double acc[3], double u[3],
+                     int64_t sat[3], double *m) {
+    *m = fk_total_mass(v, t);
+    for (int a = 0; a < 3; a++) {
+        const double raw = v->eff[a] * uc[a] + fk_signal(v, 0, a, t);
+        const double lo = v->lower[a], hi = v->upper[a];
+        const double c = raw > lo ? raw : lo; /* numpy maximum, then minimum (no NaN here) */
+        u[a] = c < hi ? c : hi;
+        sat[a] = (raw < lo) || (raw > hi);
+        acc[a] = (u[a] + fk_signal(v, 1, a, t)) / *m;
+    }
+    acc[2] = acc[2] - g;
+}
+
+void fk_plant_acc(const FkVehicle *veh, int64_t n, double g, const double *uc, int64_t j0, int64_t S, double h,
+                  double *acc, double *u_last, int64_t *sat_last, double *m_last) {
+    for (int64_t i = 0; i <= S; i++) {
+        const double t = (double)(j0 + i) * h;
+        for (int64_t r = 0; r < n; r++) {
+            double u[3], m;
+            int64_t sat[3];
+            fk_acceleration(veh + r, g, uc + 3 * r, t, acc + (i * n + r) * 3, u, sat, &m);
+            if (i == S) {
+                for (int a = 0; a < 3; a++) {
+                    u_last[3 * r + a] = u[a];
+                    sat_last[3 * r + a] = sat[a];
+                }
+                m_last[r] = m;
+            }
+        }
+    }
+}
+
+double fk_pairwise_sum(const double *t, int64_t n) {
+    if (n < 8) {
+        double res = 0.0;
+        for (int64_t i = 0; i < n; i++) res += t[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int k = 0; k < 8; k++) r[k] = t[k];
+        int64_t i;
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (int k = 0; k < 8; k++) r[k] += t[i + k];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) res += t[i];
+        return res;
+    }
+    int64_t n2 = n / 2;
+    n2 -= n2 % 8;
+    return fk_pairwise_sum(t, n2) + fk_pairwise_sum(t + n2, n - n2);
+}
+
+void fk_full_lagged(int64_t C, int64_t P1, int64_t n, const double *rec, int64_t sc, int64_t sp, int64_t sj,
+                    const double *W0, const double *W1, double *scratch, double *out) {
+    for (int64_t p = 0; p < P1; p++) {
+        const double *r = rec + p * sp;
+        if (C == 2)
+            for (int64_t j = 0; j < n; j++) scratch[j] = r[j * sj] * W0[n - j] + r[sc + j * sj] * W1[n - j];
+        else
+            for (int64_t j = 0; j < n; j++) scratch[j] = r[j * sj] * W0[n - j]; /* record j has lag n - j */
+        out[p] = fk_pairwise_sum(scratch, n);
+    }
+}
