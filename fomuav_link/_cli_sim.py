@@ -2,10 +2,12 @@
 
     fomuav sim [SCENARIO] [--controller ftag|published|baseline] [--duration S] [--dt S]
                [--out DIR] [--plant python|fmu[:PATH]] [--fmu-map FILE] [--strict] [--wire none|mavlink]
-               [--switching sign|boundary] [--memory soe|full] [--no-plots] [--no-csv]
+               [--switching sign|boundary] [--memory soe|full] [--set PATH=VALUE ...]
+               [--no-plots] [--no-csv]
 
 SCENARIO is a TOML file or a built-in name (default ``example2``); flags
-override the file (scenario.apply_overrides). With a plant FMU, what it lacks
+override the file (scenario.apply_overrides), then each ``--set PATH=VALUE`` in order
+(any scenario field, e.g. ``--set controller.k1=4``; sweep.py). With a plant FMU, what it lacks
 of the contract (fmu/contract.py) is printed once at start and written to the
 run directory (plant_contract.md, report.md); ``--strict`` refuses such an FMU.
 Exit codes: 0 completed,
@@ -45,6 +47,14 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quiet", action="store_true", help="no progress (phases and stepping progress on stderr otherwise)"
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="set a scenario field after the file and the flags, e.g. controller.k1=4 or network.delay=0.05 "
+        "(repeatable, applied in order)",
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,8 +83,10 @@ def add_fmu_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def resolve_scenario(args: argparse.Namespace, controller: str | None = None) -> Scenario:
-    """Load the scenario and apply the flags (file first, then flags)."""
-    return apply_overrides(
+    """Load the scenario and apply the flags (file first, then flags, then ``--set`` in order)."""
+    from .sweep import apply_settings, parse_setting
+
+    sc = apply_overrides(
         load_scenario(args.scenario),
         controller=controller,
         duration=args.duration,
@@ -82,6 +94,7 @@ def resolve_scenario(args: argparse.Namespace, controller: str | None = None) ->
         switching=args.switching,
         memory=args.memory,
     )
+    return apply_settings(sc, [parse_setting(s) for s in getattr(args, "set", [])])
 
 
 def default_out(command: str, scenario: Scenario, suffix: str = "") -> Path:

@@ -20,6 +20,7 @@ from .errors import ConfigError, FomuavError, TopologyError
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("fomuav_link._cli_sim", "run the in-process reference simulator"),
     "compare": ("fomuav_link._cli_compare", "run every controller on one scenario and tabulate"),
+    "sweep": ("fomuav_link._cli_sweep", "run the simulator over a grid of scenario settings (in parallel)"),
     "sitl": ("fomuav_link.sitl.cli", "run SITL vehicles that speak MAVLink 2"),
     "fmu": ("fomuav_link.fmu.cli", "build or inspect the plant FMU"),
     "controller": ("fomuav_link.controllers.follower_cli", "run one follower controller process"),
