@@ -1,5 +1,6 @@
 """The follower controller process: one follower's controller between its vehicle (MAVLink) and
-its neighbours (zenoh).
+its neighbours (zenoh) -- or K followers in one process (``[run] followers_per_process``,
+docs/scale.md), each step the same per follower, one vectorised controller of ``n = K``.
 
 Per control step ``k`` (``t_k = k dt``), lockstep clock::
 
@@ -38,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from fomuav_link.control import make_controller
-from fomuav_link.errors import NumericalError, ProcessLost, StepTimeout
+from fomuav_link.errors import ConfigError, NumericalError, ProcessLost, StepTimeout
 from fomuav_link.network import DelayedHistory, Topology, containment_errors, query_time
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import delay_steps
@@ -135,18 +136,39 @@ class FollowerStats:
     wall_s: float = 0.0
     cpu_start_s: float = 0.0  # process CPU (all threads) when armed: imports, sessions, handshakes
     cpu_s: float = 0.0  # process CPU at the end
+    process_members: int = 1  # followers hosted by the process (CPU figures are its CPU / this)
+
+
+@dataclass
+class _Member:
+    """One hosted follower's own parts: its vehicle link, neighbour links, feeds, inbox, publisher,
+    records and stats."""
+
+    uav: int
+    link: VehicleAccess
+    links: tuple
+    inbox: StateInbox
+    rec: dict
+    stats: FollowerStats
+    feeds: list = field(default_factory=list)
+    weights: list = field(default_factory=list)
+    lags: list = field(default_factory=list)
+    pub: BatchingPublisher | None = None
 
 
 class Follower:
-    """One follower controller (no I/O in the constructor; :meth:`run` does the work).
+    """Follower controllers hosted by one process (no I/O in the constructor; :meth:`run` does the
+    work): one follower by default, or several (``[run] followers_per_process``), vectorised as the
+    simulator is (one controller of ``n = K``; shape-independent arithmetic, so each follower's
+    numbers are those it computes alone). Several followers a process need the lockstep clock.
 
     Args:
         scenario: the resolved scenario.
-        uav: this follower's global id.
-        bus: an open state bus (zenoh session) of this process.
+        uav: this follower's global id, or a tuple of ids.
+        bus: an open state bus (zenoh session) of this process (for a tuple: listening for all).
         link: the (unopened) link to its vehicle (:class:`VehicleAccess`; over MAVLink a
-            :class:`VehicleClient`).
-        out_dir: where ``controller_<uav>.npz`` goes.
+            :class:`VehicleClient`), or a list, one per id.
+        out_dir: where ``controller_<uav>.npz`` goes (one file per follower).
         hold_lost: ``continue`` policy: a lost neighbour's last sample stands for later steps.
         start_timeout: s to reach the vehicle and see every receiver alive.
         step_timeout: s of wall time a lockstep wait may take before it is an error.
@@ -157,9 +179,9 @@ class Follower:
     def __init__(
         self,
         scenario: Scenario,
-        uav: int,
+        uav: int | tuple[int, ...],
         bus,
-        link: VehicleAccess,
+        link: VehicleAccess | list[VehicleAccess],
         out_dir: Path,
         *,
         hold_lost: bool = False,
@@ -169,17 +191,24 @@ class Follower:
         rt_wait: float = 0.5,
     ):
         self.sc = scenario
-        self.uav = int(uav)
+        self.uavs = (int(uav),) if isinstance(uav, (int, np.integer)) else tuple(int(u) for u in uav)
+        self.vehicle_links = list(link) if isinstance(link, (list, tuple)) else [link]
+        if len(self.vehicle_links) != len(self.uavs) or not self.uavs:
+            raise ConfigError(f"link: need one vehicle link per follower id {list(self.uavs)}")
+        self.uav = self.uavs[0]
+        self.link = self.vehicle_links[0]
         self.bus = bus
-        self.link = link
         self.out_dir = Path(out_dir)
         self.hold_lost = hold_lost
         self.start_timeout = start_timeout
         self.step_timeout = step_timeout
         self.signals_every = int(signals_every)
         self.realtime = scenario.clock.mode == "realtime"
+        if self.realtime and len(self.uavs) > 1:
+            raise ConfigError("run.followers_per_process: several followers a process need the lockstep clock")
         self.rt_wait = rt_wait
-        self.stats = FollowerStats(uav=self.uav)
+        self.all_stats = [FollowerStats(uav=u, process_members=len(self.uavs)) for u in self.uavs]
+        self.stats = self.all_stats[0]
 
     def _record_arrays(self, steps: int) -> dict[str, np.ndarray]:
         K1 = steps + 1
@@ -197,18 +226,21 @@ class Follower:
         }
 
     def run(self) -> FollowerStats:
-        """Connect, arm, run every step, write the log. Returns the stats (``status`` says how it ended)."""
-        sc, uav, st = self.sc, self.uav, self.stats
+        """Connect, arm, run every step, write the logs. Returns the (first) follower's stats
+        (``status`` says how it ended; :attr:`all_stats` has one per hosted follower)."""
+        sc = self.sc
         dt, steps = sc.clock.dt, sc.clock.steps
         topo = Topology.from_scenario(sc)
-        links = topo.neighbours(uav)
-        senders = [ln.sender for ln in links]
-        receivers = set(receivers_of(topo, uav))
-        rec = self._record_arrays(steps)
+        hosted = set(self.uavs)
+        members = []
+        for u, vlink, st in zip(self.uavs, self.vehicle_links, self.all_stats, strict=True):
+            links = topo.neighbours(u)
+            inbox = StateInbox([ln.sender for ln in links], hold_lost=self.hold_lost)
+            members.append(_Member(u, vlink, links, inbox, self._record_arrays(steps), st))
+        receivers = {r for u in self.uavs for r in receivers_of(topo, u)} - hosted
         wall0 = time.monotonic()
-        inbox = StateInbox(senders, hold_lost=self.hold_lost)
+        label = "follower " + ",".join(str(u) for u in self.uavs)
         try:
-            feeds = [NeighbourFeed(dt, ln.delay_s) for ln in links]
             alive: set[int] = set()
 
             def on_alive(u: int, up: bool) -> None:
@@ -216,112 +248,146 @@ class Follower:
                     alive.add(u)
                 else:
                     alive.discard(u)
-                    inbox.lose(u)
+                    for m in members:
+                        m.inbox.lose(u)
 
-            for s in senders:
-                self.bus.subscribe(s, inbox, measure_latency=self.realtime)
+            for m in members:
+                m.feeds = [NeighbourFeed(dt, ln.delay_s) for ln in m.links]
+                for ln in m.links:
+                    self.bus.subscribe(ln.sender, m.inbox, measure_latency=self.realtime)
             self.bus.watch_alive(on_alive)
-            ctrl = make_controller(sc, 1)
-            pub = BatchingPublisher(uav, self.bus.publisher(uav), batch_size_for(outgoing_delays(topo, uav), dt))
-            st.batch_size = pub.size
-            self.link.open()
-            self.link.connect(self.start_timeout)
-            self._log(f"vehicle {uav} answered")
-            self.bus.declare_alive(uav)
+            ctrl = make_controller(sc, len(members))
+            for m in members:
+                m.pub = BatchingPublisher(
+                    m.uav, self.bus.publisher(m.uav), batch_size_for(outgoing_delays(topo, m.uav), dt)
+                )
+                m.stats.batch_size = m.pub.size
+                m.weights = [np.float64(ln.weight) for ln in m.links]
+                m.lags = [(ln.sender, delay_steps(ln.delay_s, dt).lag) for ln in m.links]  # needed_step, per step
+            for m in members:
+                m.link.open()
+                m.link.connect(self.start_timeout)
+                self._log(f"vehicle {m.uav} answered")
+            for m in members:
+                self.bus.declare_alive(m.uav)
             deadline = time.monotonic() + self.start_timeout
             while not receivers <= alive:
                 if time.monotonic() > deadline:
                     raise ProcessLost(
-                        f"follower {uav}: receivers {sorted(receivers - alive)} not alive "
-                        f"after {self.start_timeout:.0f} s"
+                        f"{label}: receivers {sorted(receivers - alive)} not alive after {self.start_timeout:.0f} s"
                     )
                 time.sleep(0.01)
             self._log(f"receivers {sorted(receivers)} alive")
-            self.link.arm(self.start_timeout)
+            for m in members:
+                m.link.arm(self.start_timeout)
             self._log("armed, running")
-            st.cpu_start_s = time.process_time()
-            st.status = "running"
+            cpu0 = time.process_time()
+            for m in members:
+                m.stats.cpu_start_s = cpu0 / len(members)
+                m.stats.status = "running"
             leader_sign = ctrl.leader_sign
-            weights = [np.float64(ln.weight) for ln in links]
-            lags = [(ln.sender, delay_steps(ln.delay_s, dt).lag) for ln in links]  # needed_step, per step
+            K = len(members)
+            X, V, E, EV = (np.empty((K, 3)) for _ in range(4))
             k = k_ctrl = 0
             while k <= steps:
-                t0 = time.monotonic()
-                k_read, x, v = self.link.wait_state(k, self.step_timeout, newest=self.realtime)
-                t1 = time.monotonic()
-                st.wait_vehicle_s += t1 - t0
-                if k_read != k:  # real time: the vehicle moved on while we worked
-                    st.deadline_misses += k_read - k
-                    k = k_read
-                    if k > steps:
-                        break
-                rec["step_wall"][k] = time.time()
-                rec["x"][k], rec["v"][k] = x, v
-                pub.add(k, k * dt, x, v)
-                if k == steps:
-                    pub.flush(final=True)
-                needs = {s: (k - lag if k > lag else 0) for s, lag in lags}
-                self._wait_neighbours(inbox, needs, t1, dt)
-                t2 = time.monotonic()
-                st.wait_neighbours_s += t2 - t1
-                samples = []
-                for ln, w, feed in zip(links, weights, feeds):
-                    xj, vj, late = feed.sample(k, inbox.drain(ln.sender))
-                    st.late_neighbour_samples += late
-                    samples.append((w, ln.is_leader, xj, vj))
-                e, ev = containment_errors(x[None, :], v[None, :], samples, leader_sign=leader_sign)
-                rec["e"][k], rec["ev"][k] = e[0], ev[0]
-                if k == steps:
-                    st.steps_done = k
+                for i, m in enumerate(members):
+                    t0 = time.monotonic()
+                    k_read, x, v = m.link.wait_state(k, self.step_timeout, newest=self.realtime)
+                    m.stats.wait_vehicle_s += time.monotonic() - t0
+                    if k_read != k:  # real time (one follower a process): the vehicle moved on while we worked
+                        m.stats.deadline_misses += k_read - k
+                        k = k_read
+                    X[i], V[i] = x, v
+                if k > steps:
                     break
+                t1 = time.monotonic()
+                for i, m in enumerate(members):
+                    m.rec["step_wall"][k] = time.time()
+                    m.rec["x"][k], m.rec["v"][k] = X[i], V[i]
+                    m.pub.add(k, k * dt, X[i], V[i])
+                    if k == steps:
+                        m.pub.flush(final=True)
+                for i, m in enumerate(members):
+                    t_w = time.monotonic()
+                    needs = {s: (k - lag if k > lag else 0) for s, lag in m.lags}
+                    self._wait_neighbours(m.inbox, needs, t1, dt)
+                    t2 = time.monotonic()
+                    m.stats.wait_neighbours_s += t2 - t_w
+                    samples = []
+                    for ln, w, feed in zip(m.links, m.weights, m.feeds):
+                        xj, vj, late = feed.sample(k, m.inbox.drain(ln.sender))
+                        m.stats.late_neighbour_samples += late
+                        samples.append((w, ln.is_leader, xj, vj))
+                    e, ev = containment_errors(X[i][None, :], V[i][None, :], samples, leader_sign=leader_sign)
+                    E[i], EV[i] = e[0], ev[0]
+                    m.rec["e"][k], m.rec["ev"][k] = e[0], ev[0]
+                    m.stats.compute_s += time.monotonic() - t2
+                if k == steps:
+                    for m in members:
+                        m.stats.steps_done = k
+                    break
+                t3 = time.monotonic()
                 while k_ctrl < k:  # real time, steps skipped: the controller's memory needs every step
-                    skipped = ctrl.step(k_ctrl, e, ev, x[None, :], v[None, :])  # held errors, not sent
-                    rec["e"][k_ctrl], rec["ev"][k_ctrl] = e[0], ev[0]
-                    rec["s"][k_ctrl], rec["nn"][k_ctrl] = skipped.s[0], skipped.nn[0]
-                    rec["u_c"][k_ctrl], rec["m_hat"][k_ctrl] = skipped.u_c[0], skipped.m_hat[0]
+                    skipped = ctrl.step(k_ctrl, E, EV, X, V)  # held errors, not sent
+                    for i, m in enumerate(members):
+                        m.rec["e"][k_ctrl], m.rec["ev"][k_ctrl] = E[i], EV[i]
+                        m.rec["s"][k_ctrl], m.rec["nn"][k_ctrl] = skipped.s[i], skipped.nn[i]
+                        m.rec["u_c"][k_ctrl], m.rec["m_hat"][k_ctrl] = skipped.u_c[i], skipped.m_hat[i]
                     k_ctrl += 1
-                out = ctrl.step(k, e, ev, x[None, :], v[None, :])
+                out = ctrl.step(k, E, EV, X, V)
                 k_ctrl = k + 1
-                u = out.u_c[0]
-                if not np.all(np.isfinite(u)):
-                    raise NumericalError(f"follower {uav}: commanded force became non-finite at step {k}")
-                if self.signals_every and k % self.signals_every == 0:
-                    self.link.send_step(
-                        k,
-                        u,
-                        {"s": out.s[0], "e": e[0], "ev": ev[0], "nn": out.nn[0], "u_c": u},
-                        {"m_hat": float(out.m_hat[0])},
-                    )
-                else:
-                    self.link.send_step(k, u)
-                rec["s"][k], rec["nn"][k], rec["u_c"][k], rec["m_hat"][k] = out.s[0], out.nn[0], u, out.m_hat[0]
-                st.compute_s += time.monotonic() - t2
-                st.steps_done = k
+                for i, m in enumerate(members):
+                    u = out.u_c[i]
+                    if not np.all(np.isfinite(u)):
+                        raise NumericalError(f"follower {m.uav}: commanded force became non-finite at step {k}")
+                    if self.signals_every and k % self.signals_every == 0:
+                        m.link.send_step(
+                            k,
+                            u,
+                            {"s": out.s[i], "e": E[i], "ev": EV[i], "nn": out.nn[i], "u_c": u},
+                            {"m_hat": float(out.m_hat[i])},
+                        )
+                    else:
+                        m.link.send_step(k, u)
+                    m.rec["s"][k], m.rec["nn"][k], m.rec["u_c"][k] = out.s[i], out.nn[i], u
+                    m.rec["m_hat"][k] = out.m_hat[i]
+                    m.stats.steps_done = k
+                share = (time.monotonic() - t3) / K
+                for m in members:
+                    m.stats.compute_s += share
                 k += 1
-            st.status, st.message = "completed", ""
-            self.bus.declare_done(uav)
+            for m in members:
+                m.stats.status, m.stats.message = "completed", ""
+                self.bus.declare_done(m.uav)
         except StopRequested as exc:
-            st.status, st.message = "interrupted", f"stopped by {exc}"
+            for m in members:
+                m.stats.status, m.stats.message = "interrupted", f"stopped by {exc}"
         except Exception as exc:
-            st.status, st.message = "failed", f"{type(exc).__name__}: {exc}"
+            for m in members:
+                m.stats.status, m.stats.message = "failed", f"{type(exc).__name__}: {exc}"
             raise
         finally:
-            st.wall_s = time.monotonic() - wall0
-            st.cpu_s = time.process_time()
-            st.callback_errors = self.bus.callback_errors.count
-            if self.bus.callback_errors.first:
-                st.message += f" (first callback error: {self.bus.callback_errors.first})"
-            st.inbox_gaps = inbox.gaps
-            st.lost_neighbours = sorted(inbox.lost)
+            wall, cpu = time.monotonic() - wall0, time.process_time()
             latency = getattr(self.bus, "latency", None)
-            st.latency = latency.summary() if latency is not None else {}
-            st.link = asdict(self.link.stats)
-            self._write(rec)
-            self.link.close()
-        return st
+            for m in members:
+                st = m.stats
+                st.wall_s = wall
+                st.cpu_s = cpu / len(members)  # the process's CPU, shared out over its followers
+                st.callback_errors = self.bus.callback_errors.count
+                if self.bus.callback_errors.first:
+                    st.message += f" (first callback error: {self.bus.callback_errors.first})"
+                st.inbox_gaps = m.inbox.gaps
+                st.lost_neighbours = sorted(m.inbox.lost)
+                st.latency = latency.summary() if latency is not None else {}
+                st.link = asdict(m.link.stats)
+                self._write(m.uav, m.rec, st)
+            for m in members:
+                m.link.close()
+        return self.stats
 
     def _log(self, text: str) -> None:
-        print(f"[{time.time() - _T_IMPORT:7.3f} s] follower {self.uav}: {text}", file=sys.stderr, flush=True)
+        who = ",".join(str(u) for u in self.uavs)
+        print(f"[{time.time() - _T_IMPORT:7.3f} s] follower {who}: {text}", file=sys.stderr, flush=True)
 
     def _wait_neighbours(self, inbox: StateInbox, needs: dict[int, int], t_read: float, dt: float) -> None:
         if not self.realtime:
@@ -334,9 +400,9 @@ class Follower:
         except StepTimeout:
             pass  # evaluated at the newest samples, counted as late
 
-    def _write(self, rec: dict[str, np.ndarray]) -> Path:
-        path = self.out_dir / f"controller_{self.uav}.npz"
+    def _write(self, uav: int, rec: dict[str, np.ndarray], stats: FollowerStats) -> Path:
+        path = self.out_dir / f"controller_{uav}.npz"
         tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, **rec, stats_json=np.array(json.dumps(asdict(self.stats))))
+        np.savez(tmp, **rec, stats_json=np.array(json.dumps(asdict(stats))))
         tmp.replace(path)
         return path

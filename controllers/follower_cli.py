@@ -1,6 +1,7 @@
 """``fomuav controller``: run one follower controller process (see controllers/follower.py).
 
     fomuav controller --id I --scenario FILE [--out DIR] [--zenoh-config FILE]
+    fomuav controller --id I,J,K ...      # several followers in one process (lockstep)
 
 Exit status: 0 completed, 1 failed (message on stderr), 130 stopped by SIGINT/SIGTERM.
 """
@@ -27,7 +28,7 @@ __all__ = ["add_arguments", "main"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_process_arguments(parser, "follower")
+    add_process_arguments(parser, "follower", many=True)
     parser.add_argument(
         "--signals-every",
         type=int,
@@ -55,30 +56,37 @@ def main(args) -> int:
     sc, out = load_process_scenario(args)
     from fomuav_link.network import Topology
 
-    if args.id not in sc.follower_ids:
-        raise ConfigError(
-            f"--id: {args.id} is not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})"
-        )
-    veh = sc.vehicle_of(args.id)
+    ids = args.id
+    bad = [i for i in ids if i not in sc.follower_ids]
+    if bad:
+        raise ConfigError(f"--id: {bad} not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})")
+    if len(ids) > 1 and sc.clock.mode != "lockstep":
+        raise ConfigError("--id: several followers a process need clock.mode = 'lockstep'")
     key = bytes.fromhex(sc.sitl.signing_key) if sc.sitl.signing_key else None
-    link = VehicleClient(
-        args.id,
-        (sc.sitl.host, sc.sitl.base_port + args.id),
-        sc.clock.dt,
-        sc.controller.setpoint,
-        veh.m_u,
-        sc.model.g,
-        veh.max_thrust,
-        signing_key=key,
-    )
+    links = []
+    for i in ids:
+        veh = sc.vehicle_of(i)
+        links.append(
+            VehicleClient(
+                i,
+                (sc.sitl.host, sc.sitl.base_port + i),
+                sc.clock.dt,
+                sc.controller.setpoint,
+                veh.m_u,
+                sc.model.g,
+                veh.max_thrust,
+                signing_key=key,
+            )
+        )
     topo = Topology.from_scenario(sc)
+    label = ",".join(str(i) for i in ids)
     try:
-        with open_uav_bus(sc, topo, args.id, args.zenoh_config, args.lease_ms) as bus:
+        with open_uav_bus(sc, topo, ids if len(ids) > 1 else ids[0], args.zenoh_config, args.lease_ms) as bus:
             follower = Follower(
                 sc,
-                args.id,
+                ids if len(ids) > 1 else ids[0],
                 bus,
-                link,
+                links if len(ids) > 1 else links[0],
                 out,
                 hold_lost=sc.run.on_process_loss == "continue",
                 start_timeout=sc.run.start_timeout,
@@ -92,14 +100,14 @@ def main(args) -> int:
                 try:
                     stats = prof.runcall(follower.run)
                 finally:
-                    prof.dump_stats(args.profile.format(id=args.id))
+                    prof.dump_stats(args.profile.format(id=label))
             else:
                 stats = follower.run()
     except StopRequested as exc:
-        print(f"fomuav controller {args.id}: stopped by {exc}", file=sys.stderr)
+        print(f"fomuav controller {label}: stopped by {exc}", file=sys.stderr)
         return 130
     print(
-        f"fomuav controller {args.id}: {stats.status} at step {stats.steps_done}; "
+        f"fomuav controller {label}: {stats.status} at step {stats.steps_done}; "
         f"wait vehicle {stats.wait_vehicle_s:.2f} s, neighbours {stats.wait_neighbours_s:.2f} s, "
         f"compute {stats.compute_s:.2f} s; callback errors {stats.callback_errors} {stats.message}",
         flush=True,

@@ -57,9 +57,27 @@ def set_batch_scheduling() -> bool:
         return False
 
 
-def add_process_arguments(parser: argparse.ArgumentParser, role: str) -> None:
-    """``--id``, ``--scenario``, ``--out``, ``--zenoh-config``, ``--lease-ms``."""
-    parser.add_argument("--id", type=int, required=True, help=f"global id of the {role} (0-based, as in the scenario)")
+def _id_list(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an id or a comma list of ids, got {text!r}") from None
+    if len(set(ids)) != len(ids):
+        raise argparse.ArgumentTypeError(f"duplicate ids in {text!r}")
+    return ids
+
+
+def add_process_arguments(parser: argparse.ArgumentParser, role: str, many: bool = False) -> None:
+    """``--id``, ``--scenario``, ``--out``, ``--zenoh-config``, ``--lease-ms``. With ``many``,
+    ``--id`` takes a comma list (a process hosting several) and parses to a tuple."""
+    if many:
+        parser.add_argument(
+            "--id", type=_id_list, required=True, help=f"global id(s) of the {role}(s): I or I,J,K (0-based)"
+        )
+    else:
+        parser.add_argument(
+            "--id", type=int, required=True, help=f"global id of the {role} (0-based, as in the scenario)"
+        )
     parser.add_argument(
         "--scenario",
         default=None,
@@ -103,18 +121,22 @@ def outgoing_delays(topology: Topology, uav: int) -> list[float]:
     return [ln.delay_s for f in topology.follower_ids for ln in topology.neighbours(f) if ln.sender == uav]
 
 
-def uav_endpoints(sc: Scenario, topology: Topology, uav: int, lease_ms: int = 3000) -> ZenohEndpoints:
-    """How UAV ``uav``'s session joins: a mesh peer linked to everyone it exchanges states with
-    (both directions, so whichever starts second connects at once) and to the launcher's monitor,
-    or a client of the router (scenario.zenoh.topology)."""
+def uav_endpoints(sc: Scenario, topology: Topology, uav: int | tuple[int, ...], lease_ms: int = 3000) -> ZenohEndpoints:
+    """How UAV ``uav``'s session (or the session of a process hosting the UAVs of a tuple) joins: a
+    mesh peer linked to everyone it exchanges states with (both directions, so whichever starts
+    second connects at once) and to the launcher's monitor, or a client of the router
+    (scenario.zenoh.topology)."""
     z = sc.zenoh
     n_uav = len(sc.followers) + len(sc.leaders)
     if z.topology == "router":
         return router_endpoints(z.host, z.base_port, n_uav, lease_ms=lease_ms)
-    partners = set(senders_of(topology, uav)) | set(receivers_of(topology, uav))
-    return mesh_endpoints(z.host, z.base_port, uav, n_uav, partners, lease_ms=lease_ms)
+    uavs = (uav,) if isinstance(uav, int) else tuple(uav)
+    partners = {p for u in uavs for p in (*senders_of(topology, u), *receivers_of(topology, u))}
+    return mesh_endpoints(z.host, z.base_port, uavs, n_uav, partners, lease_ms=lease_ms)
 
 
-def open_uav_bus(sc: Scenario, topology: Topology, uav: int, zenoh_config: str | None, lease_ms: int) -> ZenohBus:
+def open_uav_bus(
+    sc: Scenario, topology: Topology, uav: int | tuple[int, ...], zenoh_config: str | None, lease_ms: int
+) -> ZenohBus:
     """Open the UAV's zenoh session (close it: ``with``)."""
     return ZenohBus.open(sc.zenoh.run, uav_endpoints(sc, topology, uav, lease_ms), zenoh_config)

@@ -456,11 +456,42 @@ class ZenohSpec:
 @dataclass(frozen=True)
 class RunSpec:
     """Distributed-run policy: ``on_process_loss`` abort or continue; ``vehicle_processes`` one
-    emulator for all vehicles or one per vehicle; ``start_timeout`` s for every process to be alive."""
+    emulator for all vehicles, one per vehicle, or N emulator processes (the followers in N
+    contiguous groups by id); ``start_timeout`` s for every process to be alive;
+    ``followers_per_process`` K follower controllers hosted by one process (vectorised, the same
+    numbers; lockstep clock only when K > 1)."""
 
     on_process_loss: ProcessLossPolicy = "abort"
-    vehicle_processes: VehicleProcesses = "one"
+    vehicle_processes: VehicleProcesses | int = "one"
     start_timeout: float = 30.0
+    followers_per_process: int = 1
+
+    def vehicle_groups(self, follower_ids: tuple[int, ...]) -> list[tuple[int, ...]]:
+        """The followers of each emulator process, in id order (contiguous, sizes differ by <= 1)."""
+        ids = list(follower_ids)
+        vp = self.vehicle_processes
+        n = 1 if vp == "one" else len(ids) if vp == "per-uav" else min(int(vp), len(ids))
+        size, extra = divmod(len(ids), n)
+        groups, start = [], 0
+        for g in range(n):
+            end = start + size + (g < extra)
+            groups.append(tuple(ids[start:end]))
+            start = end
+        return groups
+
+    def _check(self, path: str) -> None:
+        vp = self.vehicle_processes
+        _require(
+            not isinstance(vp, int) or (vp >= 1 and not isinstance(vp, bool)),
+            f"{path}.vehicle_processes",
+            f"must be 'one', 'per-uav' or a number of processes >= 1, got {vp!r}",
+        )
+        k = self.followers_per_process
+        _require(
+            isinstance(k, int) and not isinstance(k, bool) and k >= 1,
+            f"{path}.followers_per_process",
+            f"must be an integer >= 1, got {k!r}",
+        )
 
 
 @dataclass(frozen=True)
@@ -549,7 +580,15 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
         args = [a for a in get_args(tp) if a is not type(None)]
         if value is None:
             return None
-        return _convert(value, args[0], path)
+        if len(args) == 1:
+            return _convert(value, args[0], path)
+        problems = []
+        for a in args:  # the first alternative that takes the value
+            try:
+                return _convert(value, a, path)
+            except ScenarioError as exc:
+                problems.append(exc.message)
+        raise ScenarioError(path, " or ".join(problems))
     if tp is type(None):
         return None
     if origin is dict:  # a free table (e.g. [plant.fmu.map]): str keys; str or table values
@@ -700,6 +739,13 @@ def _check_scenario(sc: Scenario) -> None:
         f.vehicle._check(f"followers[{i}].vehicle")
     for i, ld in enumerate(sc.leaders):
         ld.trajectory._check(f"leaders[{i}].trajectory")
+    sc.run._check("run")
+    _require(
+        sc.run.followers_per_process == 1 or sc.clock.mode == "lockstep",
+        "run.followers_per_process",
+        f"{sc.run.followers_per_process} followers a process needs clock.mode = 'lockstep' (the realtime clock "
+        "runs one follower a process)",
+    )
 
 
 def load_scenario(source: str | Path | None = None) -> Scenario:

@@ -3,7 +3,8 @@
     fomuav run [SCENARIO] [--clock lockstep|realtime] [--plant python|fmu[:PATH]] [--fmu-map FILE]
                [--strict] [--out DIR]
                [--zenoh-config FILE] [--zenoh-topology mesh|router] [--duration S]
-               [--vehicle-processes one|per-uav] [--controller KIND] [--switching KIND]
+               [--vehicle-processes one|per-uav|N] [--followers-per-process K]
+               [--controller KIND] [--switching KIND]
                [--delay S] [--setpoint force|acceleration|attitude] [--on-process-loss abort|continue]
 
 Default: Example 2, lockstep clock, Python plant, vehicles in one emulator process, a zenoh
@@ -71,6 +72,18 @@ __all__ = [
 ]
 
 
+def _vehicle_processes(text: str) -> str | int:
+    if text in VEHICLE_PROCESSES:
+        return text
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected one, per-uav or a number of processes, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"the number of vehicle processes must be >= 1, got {n}")
+    return n
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario", nargs="?", default="example2", help="scenario TOML file or built-in name (default: example2)"
@@ -95,8 +108,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, help="control step, s")
     parser.add_argument(
         "--vehicle-processes",
-        choices=VEHICLE_PROCESSES,
-        help="one emulator for all vehicles (default) or one process per vehicle",
+        type=_vehicle_processes,
+        metavar="|".join(VEHICLE_PROCESSES) + "|N",
+        help="one emulator for all vehicles (default), one process per vehicle, or N emulator processes",
+    )
+    parser.add_argument(
+        "--followers-per-process",
+        type=int,
+        help="K follower controllers hosted by one process, vectorised (default scenario.run.followers_per_process, 1)",
     )
     parser.add_argument("--controller", choices=CONTROLLER_KINDS, help="controller variant")
     parser.add_argument("--switching", choices=SWITCHING_KINDS, help="switching term of the sliding mode")
@@ -140,6 +159,7 @@ def resolve_run_scenario(args) -> Scenario:
         (args.sitl_port, "sitl", "base_port"),
         (args.setpoint, "controller", "setpoint"),
         (args.vehicle_processes, "run", "vehicle_processes"),
+        (args.followers_per_process, "run", "followers_per_process"),
         (args.on_process_loss, "run", "on_process_loss"),
         (args.start_timeout, "run", "start_timeout"),
     ):
@@ -195,32 +215,20 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
         *("--ports", "bind", "--port", str(sc.sitl.base_port), "--start", "armed", "--steps", str(sc.clock.steps)),
     )
     sitl_common += (("--fmu-map", str(opt.fmu_map)) if opt.fmu_map else ()) + (("--strict",) if opt.strict else ())
-    if sc.run.vehicle_processes == "one":
-        ids = ",".join(str(i) for i in sc.follower_ids)
-        name = "vehicles"
+    groups = sc.run.vehicle_groups(sc.follower_ids)
+    for group in groups:
+        if len(groups) == 1 and sc.run.vehicle_processes != "per-uav":
+            name, who, log = "vehicles", ("--ids", ",".join(str(i) for i in group)), "vehicles.log"
+        elif len(group) == 1:
+            name, who, log = f"vehicle {group[0]}", ("--id", str(group[0])), f"vehicle_{group[0]}.log"
+        else:
+            tag = f"{group[0]}-{group[-1]}"
+            name, who, log = f"vehicles {tag}", ("--ids", ",".join(str(i) for i in group)), f"vehicles_{tag}.log"
         specs.append(
             ProcessSpec(
-                name,
-                tuple(fomuav_argv("sitl", "--ids", ids, *sitl_common)),
-                ldir / "vehicles.log",
-                (),
-                wrap(name),
-                finishes=False,
+                name, tuple(fomuav_argv("sitl", *who, *sitl_common)), ldir / log, (), wrap(name), finishes=False
             )
         )
-    else:
-        for i in sc.follower_ids:
-            name = f"vehicle {i}"
-            specs.append(
-                ProcessSpec(
-                    name,
-                    tuple(fomuav_argv("sitl", "--id", str(i), *sitl_common)),
-                    ldir / f"vehicle_{i}.log",
-                    (),
-                    wrap(name),
-                    finishes=False,
-                )
-            )
     zen = ("--lease-ms", str(opt.lease_ms)) + (("--zenoh-config", opt.zenoh_config) if opt.zenoh_config else ())
     for lid in sc.leader_ids:
         name = f"leader {lid}"
@@ -229,12 +237,15 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
             *("--log-dir", str(vdir), "--port", str(sc.sitl.base_port)),
         )
         specs.append(ProcessSpec(name, tuple(argv), ldir / f"leader_{lid}.log", (lid,), wrap(name)))
-    for fid in sc.follower_ids:
-        name = f"controller {fid}"
+    K = sc.run.followers_per_process
+    fids = list(sc.follower_ids)
+    for group in (fids[j : j + K] for j in range(0, len(fids), K)):  # K followers a process, id order
+        tag = ",".join(str(f) for f in group)
+        name = f"controller {tag}" if len(group) == 1 else f"controllers {tag}"
         argv = fomuav_argv(
             "controller",
             "--id",
-            str(fid),
+            tag,
             "--scenario",
             str(scenario_file),
             "--out",
@@ -244,7 +255,8 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
             *zen,
             *opt.extra_controller_args,
         )
-        specs.append(ProcessSpec(name, tuple(argv), ldir / f"controller_{fid}.log", (fid,), wrap(name)))
+        log = ldir / (f"controller_{tag}.log" if len(group) == 1 else f"controllers_{group[0]}-{group[-1]}.log")
+        specs.append(ProcessSpec(name, tuple(argv), log, tuple(group), wrap(name)))
     return specs
 
 

@@ -188,13 +188,16 @@ def _endpoint(host: str, port: int) -> str:
 
 
 def mesh_endpoints(
-    host: str, base_port: int, uav: int, n_uav: int, senders: Iterable[int], lease_ms: int = 3000
+    host: str, base_port: int, uav: int | Iterable[int], n_uav: int, senders: Iterable[int], lease_ms: int = 3000
 ) -> ZenohEndpoints:
     """Peer of UAV ``uav`` in the mesh: listens on ``base_port + uav``, connects to its senders
-    and to the monitor at ``base_port + n_uav``."""
-    connect = [_endpoint(host, base_port + int(s)) for s in sorted(set(senders)) if int(s) != uav]
+    and to the monitor at ``base_port + n_uav``. A process hosting several UAVs (a tuple) listens
+    on each one's port and connects to the senders it does not host."""
+    uavs = (int(uav),) if isinstance(uav, (int, np.integer)) else tuple(int(u) for u in uav)
+    connect = [_endpoint(host, base_port + int(s)) for s in sorted(set(senders)) if int(s) not in uavs]
     connect.append(_endpoint(host, base_port + n_uav))
-    return ZenohEndpoints("peer", (_endpoint(host, base_port + uav),), tuple(connect), lease_ms=lease_ms)
+    listen = tuple(_endpoint(host, base_port + u) for u in uavs)
+    return ZenohEndpoints("peer", listen, tuple(connect), lease_ms=lease_ms)
 
 
 def monitor_endpoints(host: str, base_port: int, n_uav: int, topology: str, lease_ms: int = 3000) -> ZenohEndpoints:
