@@ -124,33 +124,35 @@ def part_plant(steps: int, repeat: int) -> list[str]:
     return rows
 
 
-def part_flat(checkpoints: list[int], window: int = 500) -> list[str]:
-    """C kernel: RLIntegral (10, 3) soe run continuously; CPU µs per step over the last
-    ``window`` steps before each checkpoint."""
-    op = RLIntegral(A, 1e-3, (10, 3), horizon=checkpoints[-1] * 1e-3 + 1.0)
+def part_flat(checkpoints: list[int], window: int = 100, rounds: int = 7) -> list[str]:
+    """C kernel: one RLIntegral (10, 3) soe per checkpoint N, each first run to N steps; then CPU
+    µs per step measured round-robin over the operators (``rounds`` windows of ``window`` steps
+    each, the best per operator), so every N sees the same machine state."""
+    horizon = checkpoints[-1] * 1e-3 + 1.0
     x = np.random.default_rng(1).standard_normal((10, 3))
-    rows = ["| steps N | C µs/step at N |", "|---:|---:|"]
-    done, cost = 0, {}
+    ops = []
     for cp in checkpoints:
-        while done < cp - window:
+        op = RLIntegral(A, 1e-3, (10, 3), horizon=horizon)
+        for _ in range(cp):
             op.step(x, x)
-            done += 1
-        t0 = time.process_time()
-        while done < cp:
-            op.step(x, x)
-            done += 1
-        cost[cp] = (time.process_time() - t0) / window * 1e6
-        rows.append(f"| {cp:.0e} | {cost[cp]:.2f} |")
+        ops.append(op)
+    best = [float("inf")] * len(ops)
+    for _ in range(rounds):
+        for i, op in enumerate(ops):
+            t0 = time.process_time()
+            for _ in range(window):
+                op.step(x, x)
+            best[i] = min(best[i], (time.process_time() - t0) / window * 1e6)
+    rows = ["| steps N | C µs/step at N |", "|---:|---:|"]
+    rows += [f"| {cp:.0e} | {b:.2f} |" for cp, b in zip(checkpoints, best, strict=True)]
     rows.append("")
-    rows.append(
-        f"ratio N={checkpoints[-1]:.0e} / N={checkpoints[0]:.0e}: {cost[checkpoints[-1]] / cost[checkpoints[0]]:.2f}"
-    )
+    rows.append(f"ratio N={checkpoints[-1]:.0e} / N={checkpoints[0]:.0e}: {best[-1] / best[0]:.2f}")
     return rows
 
 
 def part_sim(seconds: float, repeat: int) -> list[str]:
     rows = [
-        "| case | simulated s | numpy wall s | C wall s | numpy x real time | C x real time | µs/step C | bit-identical |",
+        "| case | simulated s | numpy CPU s | C CPU s | numpy x real time | C x real time | µs/step C | bit-identical |",
         "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for label, dt, sub in (("Example 2, 1 kHz (1 ms plant)", 0.001, 1), ("Example 2, 100 Hz (1 substep)", 0.01, 1),
@@ -158,9 +160,9 @@ def part_sim(seconds: float, repeat: int) -> list[str]:
         sc = example2(seconds, dt, sub, "soe")
 
         def run(sc=sc):
-            t0 = time.perf_counter()
+            t0 = time.process_time()  # CPU time of this (single-threaded) simulation: less load-dependent
             r = simulate(sc)
-            return time.perf_counter() - t0, (r.x,)
+            return time.process_time() - t0, (r.x,)
 
         tn, tc, (rn, rc) = _best(run, repeat)
         steps = round(seconds / dt)
@@ -190,7 +192,7 @@ def main() -> int:
             "\n".join(part_flat([1000, 10_000, 100_000] if args.quick else [1000, 10_000, 100_000, 1_000_000])) + "\n"
         )
     if "4" in args.parts:
-        print("### Part 4: in-process simulator, Example 2 (wall s, best of 2 interleaved)\n")
+        print("### Part 4: in-process simulator, Example 2 (CPU s of the run, best of 2 interleaved)\n")
         print("\n".join(part_sim(2.0 if args.quick else 10.0, 2)) + "\n")
     print(f"load average after: {os.getloadavg()}")
     return 0

@@ -31,6 +31,7 @@ step's telemetry was read (s since the Unix epoch), counters in ``stats_json``; 
 from __future__ import annotations
 
 import json
+import resource
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -51,6 +52,12 @@ from .vehicle_client import SIGNALS_EVERY, VehicleAccess
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
 _T_IMPORT = time.time()
+
+
+def _context_switches() -> int:
+    """Voluntary + involuntary context switches of this process so far (all threads; getrusage)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return ru.ru_nvcsw + ru.ru_nivcsw
 
 
 def needed_step(k: int, dt: float, delay_s: float) -> int:
@@ -137,6 +144,8 @@ class FollowerStats:
     cpu_start_s: float = 0.0  # process CPU (all threads) when armed: imports, sessions, handshakes
     cpu_s: float = 0.0  # process CPU at the end
     process_members: int = 1  # followers hosted by the process (CPU figures are its CPU / this)
+    ctx_switches_start: float = 0.0  # the process's context switches (all threads) when armed, / members
+    ctx_switches: float = 0.0  # the same at the end
 
 
 @dataclass
@@ -281,9 +290,10 @@ class Follower:
             for m in members:
                 m.link.arm(self.start_timeout)
             self._log("armed, running")
-            cpu0 = time.process_time()
+            cpu0, cs0 = time.process_time(), _context_switches()
             for m in members:
                 m.stats.cpu_start_s = cpu0 / len(members)
+                m.stats.ctx_switches_start = cs0 / len(members)
                 m.stats.status = "running"
             leader_sign = ctrl.leader_sign
             K = len(members)
@@ -367,12 +377,13 @@ class Follower:
                 m.stats.status, m.stats.message = "failed", f"{type(exc).__name__}: {exc}"
             raise
         finally:
-            wall, cpu = time.monotonic() - wall0, time.process_time()
+            wall, cpu, cs = time.monotonic() - wall0, time.process_time(), _context_switches()
             latency = getattr(self.bus, "latency", None)
             for m in members:
                 st = m.stats
                 st.wall_s = wall
                 st.cpu_s = cpu / len(members)  # the process's CPU, shared out over its followers
+                st.ctx_switches = cs / len(members)
                 st.callback_errors = self.bus.callback_errors.count
                 if self.bus.callback_errors.first:
                     st.message += f" (first callback error: {self.bus.callback_errors.first})"
