@@ -20,7 +20,7 @@ from fomuav_link.sim import simulate
 ALPHAS = [0.3, 0.5, 0.7, 0.9]
 MEMORIES = ["soe", "full"]
 
-pytestmark = pytest.mark.skipif(kernel() is None, reason=f"no C kernel here: {kernel_status()}")
+needs_c = pytest.mark.skipif(kernel() is None, reason=f"no C kernel here: {kernel_status()}")
 
 
 def _wild(rng, shape):
@@ -60,6 +60,7 @@ def _flat_state(obj):
     return [np.asarray(obj, dtype=float).tobytes()] if obj is not None else [b"none"]
 
 
+@needs_c
 @pytest.mark.parametrize("memory", MEMORIES)
 @pytest.mark.parametrize("alpha", ALPHAS)
 def test_operators_in_c_equal_the_numpy_reference_bit_for_bit(alpha, memory):
@@ -75,6 +76,7 @@ def test_operators_in_c_equal_the_numpy_reference_bit_for_bit(alpha, memory):
     assert _flat_state(states) == _flat_state(ref_states)
 
 
+@needs_c
 @pytest.mark.parametrize("memory", MEMORIES)
 def test_a_state_taken_on_one_implementation_continues_on_the_other(memory):
     rng = np.random.default_rng(5)
@@ -96,6 +98,7 @@ def _example2(alpha, memory, duration=0.5):
     return parse_scenario(d)
 
 
+@needs_c
 @pytest.mark.parametrize("memory", MEMORIES)
 @pytest.mark.parametrize("alpha", ALPHAS)
 def test_plant_in_c_equals_the_numpy_plant(alpha, memory):
@@ -117,6 +120,7 @@ def test_plant_in_c_equals_the_numpy_plant(alpha, memory):
             assert getattr(a, f).tobytes() == getattr(b, f).tobytes(), f
 
 
+@needs_c
 def test_controller_and_simulator_in_c_equal_the_numpy_reference():
     sc = _example2(0.9, "soe", duration=1.0)
     rng = np.random.default_rng(3)
@@ -160,6 +164,7 @@ def test_without_a_compiler_the_numpy_path_runs_and_says_so_once(tmp_path):
     assert not (tmp_path / "cache").exists() or not list((tmp_path / "cache").glob("*.so"))
 
 
+@needs_c
 def test_a_fresh_cache_builds_the_kernel_once_and_reuses_it(tmp_path):
     first = _probe(tmp_path)
     assert first.returncode == 0, first.stderr
