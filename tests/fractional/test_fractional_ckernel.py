@@ -197,3 +197,32 @@ def test_the_constants_header_is_generated_from_the_python_numerics():
     assert check_constants_header() is None
     assert "#define FK_N_NEAR 10 " in render_constants_header()
     assert CONSTANTS_HEADER.read_text() == render_constants_header()
+
+
+@needs_c
+def test_live_plant_parameters_take_effect_on_the_c_path_as_on_numpy():
+    sc = _example2(0.9, "soe")
+    u = np.random.default_rng(4).uniform(-8.0, 30.0, (40, 10, 3))
+    changes = {
+        5: ("effectiveness", 0.4, 1),
+        10: ("upper", 3.0, 0),
+        15: ("bias_scale", 2.0, 2),
+        20: ("payload", 1.2, None),
+    }
+
+    def run():
+        p = FractionalPlant.from_scenario(sc)
+        outs = [p.reset()]
+        for k in range(len(u)):
+            if k in changes:
+                name, value, axis = changes[k]
+                p.set_parameter(3, name, value, axis)
+            outs.append(p.step(u[k], k))
+        return outs
+
+    with numpy_reference():
+        ref = run()
+    got = run()
+    for a, b in zip(got, ref, strict=True):
+        assert a.x.tobytes() == b.x.tobytes() and a.u_applied.tobytes() == b.u_applied.tobytes()
+    assert not np.array_equal(got[8].u_applied[3], got[4].u_applied[3])  # the change took effect
