@@ -12,6 +12,7 @@ import argparse
 import sys
 
 from fomuav_link.errors import ConfigError
+from fomuav_link.transport.signing import parse_key_hex, read_key_file
 
 from .follower import Follower
 from .process import (
@@ -42,6 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write a cProfile of the run to this file; {id} is replaced by the id (benchmarks)",
     )
     parser.add_argument(
+        "--signing-key-file",
+        default=None,
+        help="MAVLink 2 signing key (64 hex digits) in this file (default scenario.sitl.signing_key)",
+    )
+    parser.add_argument(
         "--step-timeout",
         type=float,
         default=30.0,
@@ -62,7 +68,10 @@ def main(args) -> int:
         raise ConfigError(f"--id: {bad} not a follower of scenario {sc.name} (followers {list(sc.follower_ids)})")
     if len(ids) > 1 and sc.clock.mode != "lockstep":
         raise ConfigError("--id: several followers a process need clock.mode = 'lockstep'")
-    key = bytes.fromhex(sc.sitl.signing_key) if sc.sitl.signing_key else None
+    if args.signing_key_file:
+        key = read_key_file(args.signing_key_file)
+    else:
+        key = parse_key_hex(sc.sitl.signing_key, "sitl.signing_key") if sc.sitl.signing_key else None
     links = []
     for i in ids:
         veh = sc.vehicle_of(i)

@@ -24,7 +24,7 @@ at no extra wake-up. Both are hot messages of the fast codec (byte-identical to 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -58,8 +58,12 @@ CONTROLLER_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_RESULT_ACCEPTED = 0
 MSG_STATUSTEXT = 253
-#: what a controller reads while stepping: its telemetry and the vehicle's notices (failsafe)
-_STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, codec.MSG_DEBUG_VECT, MSG_STATUSTEXT))
+MSG_HEARTBEAT = 0
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+#: what a controller reads while stepping: its telemetry, the vehicle's notices (failsafe) and
+#: HEARTBEATs (armed, mode: a disarm or mode change it did not ask for is interference)
+_STEPPING_READS = frozenset((codec.MSG_LOCAL_POSITION_NED, codec.MSG_DEBUG_VECT, MSG_STATUSTEXT, MSG_HEARTBEAT))
+_MAX_UNEXPECTED = 20
 V_ALPHA = "v_alpha"
 
 
@@ -85,6 +89,10 @@ class LinkStats:
     failsafe_notices: int = 0
     setpoints: int = 0
     wait_s: float = 0.0
+    #: the UDP port this controller sends from (how the run tells its controller from other peers)
+    local_port: int = 0
+    #: what the vehicle's HEARTBEATs showed that this controller did not ask for (disarm, mode change)
+    unexpected: list = field(default_factory=list)
 
 
 class VehicleAccess(Protocol):
@@ -157,12 +165,16 @@ class VehicleClient:
         self._v_alpha: dict[int, tuple[float, float, float]] = {}
         self.stats = LinkStats()
         self.statustext: list[str] = []
-        self._fast = signing_key is None
+        self.armed = False  # this controller armed the vehicle (arm() returned)
+        self.k = 0  # the step being waited for (for the notes)
+        self._mode: int | None = None  # custom_mode of the first HEARTBEAT after arming
+        self._disarmed: str | None = None
 
     # ------------------------------------------------------------------ life cycle
 
     def open(self) -> VehicleClient:
         self.ep.open()
+        self.stats.local_port = self.ep.address[1]
         return self
 
     def close(self) -> None:
@@ -191,6 +203,27 @@ class VehicleClient:
             self.statustext.append(text)
             if "failsafe" in text.lower():
                 self.stats.failsafe_notices += 1
+        elif r.name == "HEARTBEAT" and self.armed and r.sysid == self.target and r.compid == 1:
+            self._watch(r.msg)
+
+    def _unexpected(self, what: str) -> None:
+        if len(self.stats.unexpected) < _MAX_UNEXPECTED:
+            self.stats.unexpected.append(what)
+
+    def _watch(self, hb) -> None:
+        """A HEARTBEAT of our armed vehicle: a disarm or a mode change we did not ask for is noted
+        (a disarm ends this controller's run: :meth:`wait_state` raises ProtocolError)."""
+        from fomuav_link.sitl.telemetry import CUSTOM_MODE_FAILSAFE
+
+        if not hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED and self._disarmed is None:
+            self._disarmed = f"vehicle {self.uav} disarmed at step {self.k}, not by its controller (HEARTBEAT)"
+            self._unexpected(self._disarmed)
+        mode = int(hb.custom_mode)
+        if self._mode is None:
+            self._mode = mode
+        elif mode != self._mode and mode != CUSTOM_MODE_FAILSAFE:
+            self._unexpected(f"vehicle {self.uav} mode changed to custom_mode {mode} at step {self.k} (HEARTBEAT)")
+            self._mode = mode
 
     def connect(self, timeout: float) -> None:
         """Send HEARTBEATs until the vehicle's HEARTBEAT comes back (the vehicle now knows us)."""
@@ -221,6 +254,7 @@ class VehicleClient:
                     if r.name == "COMMAND_ACK" and r.msg.command == MAV_CMD_COMPONENT_ARM_DISARM:
                         if r.msg.result != MAV_RESULT_ACCEPTED:
                             raise ProtocolError(f"vehicle {self.uav} refused to arm (MAV_RESULT {r.msg.result})")
+                        self.armed = True
                         return
         raise TransportError(f"vehicle {self.uav}: no COMMAND_ACK to arming within {timeout:.0f} s")
 
@@ -236,10 +270,13 @@ class VehicleClient:
         Raises TransportError after ``timeout`` s without it.
         """
         want = time_boot_ms(k, self.dt)
+        self.k = k
         t0 = time.monotonic()
         deadline = t0 + timeout
         found = None
         while True:
+            if self._disarmed is not None:
+                raise ProtocolError(self._disarmed)
             for r in self.ep.receive(only=_STEPPING_READS):  # ATTITUDE, m_true, ...: not decoded
                 if r.msg_id == codec.MSG_DEBUG_VECT and r.sysid == self.target:
                     name = r.msg.name if isinstance(r.msg.name, str) else r.msg.name.decode(errors="replace")
@@ -254,6 +291,8 @@ class VehicleClient:
                         if found is None or m.time_boot_ms > found.time_boot_ms:
                             found = m
                     elif m.time_boot_ms > want:
+                        if self._disarmed is not None:
+                            raise ProtocolError(self._disarmed)
                         # lockstep broken: the vehicle stepped without our setpoint (its failsafe)
                         raise TransportError(
                             f"vehicle {self.uav} moved on to {m.time_boot_ms} ms while this controller is at step {k} "
@@ -326,36 +365,15 @@ class VehicleClient:
 
     def signal_frames(self, k: int, signals: dict[str, np.ndarray], scalars: dict[str, float]) -> bytes:
         """DEBUG_VECT frames of the (3,) ``signals`` and NAMED_VALUE_FLOAT of the ``scalars``, stamped
-        with step ``k`` (unsigned fast encoding, or pymavlink when signing)."""
+        with step ``k`` (the fast codec, signed when the link has a key)."""
         ms = time_boot_ms(k, self.dt)
         usec = ms * 1000
-        ep = self.ep
-        out = []
-        for name, vec in signals.items():
-            if self._fast:
-                out.append(
-                    encode_debug_vect(
-                        ep.seq,
-                        ep.system_id,
-                        ep.component_id,
-                        name.encode(),
-                        usec,
-                        float(vec[0]),
-                        float(vec[1]),
-                        float(vec[2]),
-                    )
-                )
-                ep.seq = (ep.seq + 1) & 0xFF
-            else:
-                out.append(ep.pack(ep.mav.debug_vect_encode(name.encode(), usec, *map(float, vec))))
-        for name, val in scalars.items():
-            if self._fast:
-                out.append(
-                    encode_named_value_float(ep.seq, ep.system_id, ep.component_id, name.encode(), ms, float(val))
-                )
-                ep.seq = (ep.seq + 1) & 0xFF
-            else:
-                out.append(ep.pack(ep.mav.named_value_float_encode(ms, name.encode(), float(val))))
+        pack = self.ep.pack_hot
+        out = [
+            pack(codec.MSG_DEBUG_VECT, (name.encode(), usec, float(vec[0]), float(vec[1]), float(vec[2])))
+            for name, vec in signals.items()
+        ]
+        out += [pack(codec.MSG_NAMED_VALUE_FLOAT, (ms, name.encode(), float(val))) for name, val in scalars.items()]
         return b"".join(out)
 
     def send(self, frames: bytes) -> None:

@@ -54,6 +54,7 @@ class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" 
     PROCESS_LOST = "process_lost"
     TIMEOUT = "timeout"
     FAILED = "failed"  # a component reported an error (e.g. the plant FMU's doStep); message says which
+    INTERFERED = "interfered"  # someone other than the controllers acted on a vehicle (launch/interference.py)
 
 
 # name -> trailing shape kind: "3" (.., 3), "" (per vehicle scalar); the leading axes are

@@ -374,7 +374,9 @@ class SitlSpec:
     ``ground``: a ground plane at height ``ground_z`` m (NEU z) that vehicles rest on.
     ``start``: when simulated time starts: ``boot`` (at once, as PX4), ``armed`` (once every
     vehicle of the process is armed: what co-simulation runs need) or ``auto`` (``armed`` for
-    the lockstep clock, ``boot`` for real time)."""
+    the lockstep clock, ``boot`` for real time).
+    ``insecure``: ``fomuav run`` signs every link with a fresh per-run key unless this is true (or
+    ``signing_key`` gives a fixed key); ``max_peers``: live MAVLink peers a vehicle serves at most."""
 
     host: str = "127.0.0.1"
     base_port: int = 14540
@@ -394,8 +396,12 @@ class SitlSpec:
     ground: bool = True
     ground_z: float = 0.0
     start: StartKind = "auto"
+    insecure: bool = False
+    max_peers: int = 16
 
     def _check(self, path: str) -> None:
+        _require(1 <= self.max_peers <= 4096, f"{path}.max_peers", f"must lie in 1..4096, got {self.max_peers}")
+        _require(not (self.insecure and self.signing_key), f"{path}.insecure", "cannot be true with a signing_key set")
         _require(self.lockstep_timeout > 0, f"{path}.lockstep_timeout", f"must be > 0 s, got {self.lockstep_timeout}")
         for name in ("base_port", "api_port", "local_port", "gcs_port", "gcs_local_port"):
             port = getattr(self, name)

@@ -57,6 +57,7 @@ from fomuav_link.scenario import (
     parse_scenario,
     scenario_to_dict,
 )
+from fomuav_link.transport.signing import new_key, write_key_file
 
 from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
 from .ports import free_port_block
@@ -133,6 +134,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="controllers send their signals to the vehicle (.tlog) every N steps; 0 never "
         f"(default {SIGNALS_EVERY}; every step is in signals/controller_<i>.npz)",
     )
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no MAVLink signing (default: every vehicle link signed with a fresh per-run key); "
+        "any local process can then command the vehicles",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-csv", action="store_true", help="skip timeseries.csv")
     parser.add_argument(
@@ -162,6 +169,7 @@ def resolve_run_scenario(args) -> Scenario:
         (args.followers_per_process, "run", "followers_per_process"),
         (args.on_process_loss, "run", "on_process_loss"),
         (args.start_timeout, "run", "start_timeout"),
+        (True if getattr(args, "insecure", False) else None, "sitl", "insecure"),
     ):
         if value is not None:
             data.setdefault(section, {})[name] = value
@@ -203,16 +211,21 @@ class DistributedRun:
     info: dict = field(default_factory=dict)
 
 
-def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) -> list[ProcessSpec]:
-    """The processes of a run, in start order: vehicles, leaders, controllers."""
+def build_plan(
+    sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions, key_file: Path | None = None
+) -> list[ProcessSpec]:
+    """The processes of a run, in start order: vehicles, leaders, controllers; ``key_file``: the
+    run's signing key for the vehicles and controllers (``--signing-key-file``)."""
     vdir, sdir, ldir = out / "vehicles", out / "signals", out / "logs"
     wrap = opt.wrap or (lambda name: ())
     specs = []
     # bind mode on the run's own port block (scenario.sitl.base_port), time from arming, the
     # scenario's duration: a co-simulation, not PX4's fixed ports (concurrent runs never collide)
+    keyed = ("--signing-key-file", str(key_file)) if key_file is not None else ()
     sitl_common = (
         *("--scenario", str(scenario_file), "--log-dir", str(vdir), "--plant", opt.plant),
         *("--ports", "bind", "--port", str(sc.sitl.base_port), "--start", "armed", "--steps", str(sc.clock.steps)),
+        *keyed,
     )
     sitl_common += (("--fmu-map", str(opt.fmu_map)) if opt.fmu_map else ()) + (("--strict",) if opt.strict else ())
     groups = sc.run.vehicle_groups(sc.follower_ids)
@@ -253,6 +266,7 @@ def build_plan(sc: Scenario, scenario_file: Path, out: Path, opt: RunOptions) ->
             "--signals-every",
             str(opt.signals_every),
             *zen,
+            *keyed,
             *opt.extra_controller_args,
         )
         log = ldir / (f"controller_{tag}.log" if len(group) == 1 else f"controllers_{group[0]}-{group[-1]}.log")
@@ -298,8 +312,6 @@ def run_distributed(
 ) -> DistributedRun:
     """Run ``sc`` as processes (see the module docstring) and write the run directory in ``out``;
     ``progress`` (default: quiet) is told the phases and the steps reached."""
-    from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints
-
     if progress is None:
         progress = Progress("run", sc.clock.dt, quiet=True)
 
@@ -312,7 +324,33 @@ def run_distributed(
         (out / sub).mkdir(parents=True, exist_ok=True)
     scenario_file = out / "scenario.toml"  # what every process reads; the run directory's one scenario file
     scenario_file.write_text(dump_scenario_toml(sc))
-    specs = build_plan(sc, scenario_file, out, opt)
+    signing = signing_mode(sc)
+    key_file = None
+    if signing == "per-run key":
+        key_file = out / ".signing_key"
+        key_file.unlink(missing_ok=True)  # a stale one from an interrupted run in the same directory
+        write_key_file(key_file, new_key())
+    try:
+        return _run_keyed(sc, out, opt, scenario_file, key_file, signing, progress, write_outputs, plots, csv, contract)
+    finally:
+        if key_file is not None:
+            key_file.unlink(missing_ok=True)
+
+
+def signing_mode(sc: Scenario) -> str:
+    """How ``fomuav run`` signs the vehicle links: ``per-run key`` (default), ``scenario key``
+    (``sitl.signing_key``) or ``off`` (``sitl.insecure`` / ``--insecure``)."""
+    if sc.sitl.insecure:
+        return "off"
+    return "scenario key" if sc.sitl.signing_key else "per-run key"
+
+
+def _run_keyed(
+    sc, out, opt, scenario_file, key_file, signing, progress, write_outputs, plots, csv, contract
+) -> DistributedRun:
+    from fomuav_link.transport.zenoh_bus import ZenohBus, monitor_endpoints
+
+    specs = build_plan(sc, scenario_file, out, opt, key_file)
     z = sc.zenoh
     n_uav = len(sc.followers) + len(sc.leaders)
     steps = sc.clock.steps
@@ -324,6 +362,7 @@ def run_distributed(
         "zenoh_topology": z.topology,
         "vehicle_processes": sc.run.vehicle_processes,
         "processes": len(specs),
+        "signing": signing,
     }
     mon_ep = monitor_endpoints(z.host, z.base_port, n_uav, z.topology, lease_ms=opt.lease_ms)
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -350,6 +389,8 @@ def run_distributed(
                     sc.run.start_timeout,
                     on_wait=lambda up, total, names: progress.waiting(f"{up}/{total} zenoh processes up", names),
                 )
+                if key_file is not None:
+                    key_file.unlink(missing_ok=True)  # every process has read it
             except ProcessLost as exc:
                 sup.stop()
                 sres = SupervisionResult("process_lost", str(exc), sup._outcomes, 0.0)
@@ -376,7 +417,16 @@ def run_distributed(
     info["children_cpu_s"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     info["run_wall_s"] = sres.elapsed_s
     info["start_s"] = sres.start_s
-    (out / "processes.json").write_text(json.dumps(sres.to_dict(), indent=2) + "\n")
+    from .interference import find_interference
+
+    interference = find_interference(sc, out / "vehicles", out / "signals")
+    info["interference"] = interference.to_dict()
+    if interference.interfered and sres.status != "interrupted":
+        then = f"; then: {sres.message}" if sres.message else ""
+        sres.status, sres.message = "interfered", interference.message() + then
+    (out / "processes.json").write_text(
+        json.dumps({**sres.to_dict(), "interference": info["interference"]}, indent=2) + "\n"
+    )
     result = metrics = None
     if write_outputs:
         from fomuav_link.report import write_run_directory
@@ -416,6 +466,13 @@ def main(args) -> int:
     if args.signals_every < 0:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
     out = args.out or default_out("run", sc, f"-{sc.controller.kind}")
+    if sc.sitl.insecure:
+        print(
+            "fomuav run: WARNING: MAVLink signing is OFF (--insecure / sitl.insecure): any local process can "
+            "command the vehicles; interference is still detected and ends the run 'interfered'",
+            file=sys.stderr,
+            flush=True,
+        )
     progress = Progress(f"{sc.name}/{sc.controller.kind} ({sc.clock.mode})", sc.clock.dt, quiet=args.quiet)
     opt = RunOptions(
         plant=args.plant,

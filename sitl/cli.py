@@ -26,6 +26,7 @@ from fomuav_link.kinds import CLOCK_KINDS, PORTS_KINDS, START_KINDS
 from fomuav_link.scenario import load_scenario
 from fomuav_link.timebase import whole_ratio
 from fomuav_link.transport.mavlink_endpoint import parse_udp_url
+from fomuav_link.transport.signing import parse_key_hex, read_key_file
 
 from .emulator import Emulator, EmulatorConfig, ExitStatus
 from .plants import make_plant, parse_plant_spec
@@ -78,6 +79,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits (default scenario.sitl.signing_key)"
     )
     parser.add_argument(
+        "--signing-key-file",
+        default=None,
+        help="read the signing key (64 hex digits) from this file (what `fomuav run` passes; wins over --signing-key)",
+    )
+    parser.add_argument(
         "--out",
         action="append",
         default=[],
@@ -118,16 +124,13 @@ def parse_ids(text: str, follower_ids: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(ids)
 
 
-def _signing_key(text: str) -> bytes | None:
-    if not text:
-        return None
-    try:
-        key = bytes.fromhex(text)
-    except ValueError:
-        raise ConfigError("--signing-key: must be hex digits") from None
-    if len(key) != 32:
-        raise ConfigError(f"--signing-key: must be 32 bytes (64 hex digits), got {len(key)} bytes")
-    return key
+def _signing_key(args: argparse.Namespace, scenario_key: str) -> bytes | None:
+    """The key: ``--signing-key-file``, else ``--signing-key``, else ``sitl.signing_key`` (or none)."""
+    if args.signing_key_file:
+        return read_key_file(args.signing_key_file)
+    if args.signing_key is not None:
+        return parse_key_hex(args.signing_key, "--signing-key") if args.signing_key else None
+    return parse_key_hex(scenario_key, "sitl.signing_key") if scenario_key else None
 
 
 def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
@@ -137,7 +140,7 @@ def build_config(args: argparse.Namespace) -> tuple[EmulatorConfig, str]:
     if args.id is not None and args.id not in sc.follower_ids:
         raise ConfigError(f"--id: {args.id} is not a follower id of the scenario (followers: {list(sc.follower_ids)})")
     parse_plant_spec(args.plant)
-    key = _signing_key(args.signing_key if args.signing_key is not None else sc.sitl.signing_key)
+    key = _signing_key(args, sc.sitl.signing_key)
     outs = tuple(parse_udp_url(u) for u in (*sc.sitl.out, *args.out))
     if args.steps is not None and args.steps < 0:
         raise ConfigError(f"--steps: must be >= 0 (0: until stopped), got {args.steps}")

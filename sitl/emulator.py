@@ -186,6 +186,7 @@ class Emulator:
                 bind=config.bind_of(vid),
                 remotes=config.remotes_of(vid),
                 peer_timeout=sc.sitl.peer_timeout,
+                max_peers=sc.sitl.max_peers,
                 signing_key=config.signing_key,
                 tlog=TlogWriter(Path(config.log_dir) / f"vehicle_{vid}.tlog"),
                 clock_us=self._clock_us,
@@ -393,6 +394,14 @@ class Emulator:
             "deadline_misses": self.clock.deadline_misses,
             "peers": {f"{h}:{p}": n for (h, p), n in ep.peers_seen.items()},
             "peers_dropped": ep.peers_dropped,
+            "peers_refused": ep.peers_refused,
+            "peer_messages": link.ledger.to_list(),
+            "peer_messages_untracked": link.ledger.untracked,
+            "refused_from": [
+                {"address": f"{h}:{p}", "message": name, "reason": why, "count": n}
+                for ((h, p), name, why), n in ep.refused_from.items()
+            ],
+            "untracked": ep.untracked,
             "frames_in": ep.frames_in,
             "frames_out": ep.frames_out,
             "send_errors": ep.send_errors,

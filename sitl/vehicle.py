@@ -40,6 +40,7 @@ from fomuav_link.scenario import AutopilotSpec, ControllerSpec
 from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
+from fomuav_link.transport.message_kinds import message_kind
 
 from . import telemetry as tm
 from .commands import COMMAND_NAMES, execute
@@ -47,6 +48,7 @@ from .flight import Flight, FlightConfig
 from .mission import MissionServer
 from .modes import Mode, heartbeat_fields
 from .params import ParamTable
+from .peers import PeerLedger
 from .setpoints import SetpointDecoder
 from .vehicle_params import PlantAccess, vehicle_parameters
 
@@ -160,6 +162,8 @@ class VehicleEndpoint:
         self.statustexts = 0
         self.param_events: list[tuple[int, str, float]] = []
         self.on_param_set: Callable[[str, float], None] | None = None
+        #: who sent what (sitl/peers.py), for the run's interference check
+        self.ledger = PeerLedger()
         self._last_heartbeat_wall = -1e9
         self._last_expiry_wall = -1e9
         self._reported_total = 0
@@ -198,6 +202,7 @@ class VehicleEndpoint:
         for r in messages:
             mid = r.msg_id
             try:
+                self.ledger.note(r.addr, r.sysid, r.compid, message_kind(r.name, r.msg))
                 if mid in _SETPOINT_IDS:
                     self._setpoint(r, k, finished)
                 elif mid == codec.MSG_COMMAND_LONG or mid == codec.MSG_COMMAND_INT:

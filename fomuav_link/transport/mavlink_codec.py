@@ -17,8 +17,8 @@ that travel every control step, with ``struct`` and a C CRC, and nothing else:
  251   NAMED_VALUE_FLOAT                170        time_boot_ms, name (bytes, <= 10), value
 =====  ===============================  =========  ===========================================
 
-Encoding (unsigned MAVLink 2 only; signing and every other message go through pymavlink,
-see :mod:`fomuav_link.transport.mavlink_endpoint`)::
+Encoding (MAVLink 2; every other message goes through pymavlink, see
+:mod:`fomuav_link.transport.mavlink_endpoint`)::
 
     buf = encode_local_position_ned(seq, sysid, compid, time_boot_ms, x, y, z, vx, vy, vz)
     buf = encode(MSG_SET_POSITION_TARGET_LOCAL_NED, seq, sysid, compid, values)  # XML order
@@ -26,6 +26,8 @@ see :mod:`fomuav_link.transport.mavlink_endpoint`)::
 The bytes equal ``pymavlink`` ``msg.pack(mav)`` for the same ``seq``/``sysid``/``compid``: same
 field order on the wire, float32 rounding by ``struct``, trailing zero bytes of the payload
 truncated (at least one byte kept), CRC-16/MCRF4XX over header, payload and ``crc_extra``.
+:func:`sign_frame` turns such a frame into the signed frame pymavlink would send with the same
+key, link id and signing timestamp (byte-identical, tested).
 
 Decoding: :func:`split_frames` cuts a UDP datagram into :class:`Frame` objects (MAVLink 1 or 2,
 signed or not) or names why it cannot (:data:`REASON_MALFORMED`, :data:`REASON_TRUNCATED`,
@@ -37,6 +39,7 @@ are pymavlink's (``msg.x``, ``msg.afz``, ``msg.get_type()``).
 from __future__ import annotations
 
 import binascii
+import hashlib
 import struct
 from dataclasses import dataclass
 from functools import cached_property
@@ -77,6 +80,7 @@ __all__ = [
     "encode_attitude",
     "encode_local_position_ned",
     "encode_set_position_target_local_ned",
+    "sign_frame",
     "decode_hot",
 ]
 
@@ -356,6 +360,20 @@ def encode_named_value_float(seq, sysid, compid, time_boot_ms, name: bytes, valu
 def encode_debug_vect(seq, sysid, compid, name: bytes, time_usec, x, y, z) -> bytes:
     """DEBUG_VECT frame: ``name`` bytes (at most 10), ``time_usec`` (us), ``x, y, z`` float32."""
     return _frame(MSG_DEBUG_VECT, 49, _DBV.pack(time_usec, x, y, z, name), seq, sysid, compid)
+
+
+_SIG_LINK_TS = struct.Struct("<BQ")
+
+
+def sign_frame(frame: bytes, crc_extra: int, key: bytes, link_id: int, timestamp: int) -> bytes:
+    """The signed form of the unsigned MAVLink 2 ``frame``: incompat flag SIGNED set, CRC
+    recomputed, then link id, 48-bit ``timestamp`` (10 us units since 2015-01-01) and the first
+    6 bytes of SHA-256(key + frame + link id + timestamp), as pymavlink's ``sign_packet``."""
+    body = bytearray(frame[:-2])
+    body[2] = body[2] | IFLAG_SIGNED
+    body += _CRC.pack(crc16(bytes(body[1:]) + bytes((crc_extra,))))
+    body += _SIG_LINK_TS.pack(link_id, timestamp)[:7]
+    return bytes(body) + hashlib.sha256(key + body).digest()[:6]
 
 
 _ENCODERS = {

@@ -33,11 +33,20 @@ else is dropped and counted in ``rejected`` under one of :data:`REJECT_REASONS`:
     bad_crc             checksum mismatch
     unsigned            an unsigned frame while signing is on
     bad_signature       a signature that does not match the key
-    replayed            a signature timestamp not newer than its stream's last one
+    replayed            a signature timestamp not newer than its stream's last one (or, for a
+                        new stream, more than 60 s older than our clock, as the MAVLink spec says)
+    future_timestamp    a signature timestamp more than :data:`FUTURE_TOLERANCE_S` ahead of our
+                        clock: refused *without* advancing the stream, so a key holder whose clock
+                        is ahead cannot lock the real stream out
+
+Valid frames (CRC good) refused by signing are also counted per sender in ``refused_from``
+(``(address, message kind, reason) -> count``, kinds of :mod:`.message_kinds`, at most :data:`MAX_TRACKED` keys; the rest in
+``refused_untracked``), so that a run can name who tried what.
 
 Sending: ``send`` packs a pymavlink message with this endpoint's sequence number (and signs it
 when a key is set); ``send_hot`` uses the hand-written codec (byte-identical, unsigned) unless
-signing is on, then pymavlink. Every packet sent is written once to the tlog and sent to every
+signing is on, then the same bytes signed by :func:`~fomuav_link.transport.mavlink_codec.sign_frame`
+(what pymavlink sends). Every packet sent is written once to the tlog and sent to every
 destination: the live peers (addresses that sent a valid frame within ``peer_timeout`` s; call
 :meth:`expire_peers` now and then) and the fixed ``remotes`` (``--out`` endpoints, or the
 vehicle a controller talks to), or only to ``to=`` when given.
@@ -58,10 +67,13 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from ..errors import ConfigError, TransportError
 from . import mavlink_codec as codec
+from .message_kinds import frame_kind
 from .tlog import TlogWriter
 
 __all__ = [
     "REJECT_REASONS",
+    "FUTURE_TOLERANCE_S",
+    "MAX_TRACKED",
     "Received",
     "MavlinkEndpoint",
     "parse_udp_url",
@@ -77,7 +89,14 @@ REJECT_REASONS = (
     "unsigned",
     "bad_signature",
     "replayed",
+    "future_timestamp",
 )
+
+#: how far (s) a signature timestamp may run ahead of our clock before it is refused
+FUTURE_TOLERANCE_S = 10.0
+#: keys kept in the per-sender counters (``refused_from``, ``peers_seen``); more are only counted
+MAX_TRACKED = 256
+_SIGNING_REASONS = frozenset(("unsigned", "bad_signature", "replayed", "future_timestamp"))
 
 _CRC_EXTRA = {mid: cls.crc_extra for mid, cls in mavlink2.mavlink_map.items()}
 _SIG_TS = struct.Struct("<IH")
@@ -101,6 +120,15 @@ def parse_udp_url(url: str) -> Address:
     if not sep or not host or ":" in host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"--out: expected udp:HOST:PORT, got {url!r}")
     return host, int(port)
+
+
+def _count_bounded(counter: Counter, key, owner: MavlinkEndpoint) -> None:
+    """``counter[key] += 1`` if ``key`` is known or there is room (MAX_TRACKED keys), else
+    ``owner.untracked += 1``: per-sender counters stay bounded whatever the senders do."""
+    if key in counter or len(counter) < MAX_TRACKED:
+        counter[key] += 1
+    else:
+        owner.untracked += 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,7 +155,10 @@ class MavlinkEndpoint:
     ``peer_timeout`` s after which a silent peer is dropped; ``signing_key`` 32 bytes (or None);
     ``link_id`` of our signed stream; ``tlog`` a :class:`TlogWriter` (opened/closed with the
     endpoint) or None; ``clock_us`` a callable giving the tlog timestamp in us (default: wall
-    clock); ``rcvbuf`` the socket receive buffer requested, bytes. No I/O before :meth:`open`.
+    clock); ``rcvbuf`` the socket receive buffer requested, bytes; ``max_peers`` live peers at
+    most (a new address beyond them gets nothing sent and is counted in ``peers_refused``: one
+    HEARTBEAT from each of thousands of spoofed addresses cannot multiply the telemetry). No I/O
+    before :meth:`open`.
     """
 
     def __init__(
@@ -144,6 +175,7 @@ class MavlinkEndpoint:
         clock_us: Callable[[], int] | None = None,
         rcvbuf: int = 1 << 21,
         log_unsent: bool = False,
+        max_peers: int = 16,
     ):
         if not 1 <= system_id <= 255:
             raise ConfigError(f"system_id must be 1..255, got {system_id}")
@@ -153,6 +185,9 @@ class MavlinkEndpoint:
             raise ConfigError(f"signing_key must be 32 bytes, got {len(signing_key)}")
         if peer_timeout <= 0:
             raise ConfigError(f"peer_timeout must be > 0 s, got {peer_timeout}")
+        if max_peers < 1:
+            raise ConfigError(f"max_peers must be >= 1, got {max_peers}")
+        self.max_peers = int(max_peers)
         self.system_id = system_id
         self.component_id = component_id
         self.bind_address = bind
@@ -178,9 +213,15 @@ class MavlinkEndpoint:
         self.seq = 0
         #: reason -> count of dropped datagrams/frames (see the module docstring).
         self.rejected: Counter[str] = Counter()
-        #: every address that was ever a peer -> number of accepted frames from it.
+        #: addresses that were peers -> number of accepted frames from them (MAX_TRACKED keys).
         self.peers_seen: Counter[Address] = Counter()
         self.peers_dropped = 0
+        #: new peers turned away because ``max_peers`` were live
+        self.peers_refused = 0
+        #: (address, message kind, reason) -> frames refused by signing (MAX_TRACKED keys)
+        self.refused_from: Counter[tuple[Address, str, str]] = Counter()
+        #: counts that did not fit in ``peers_seen`` / ``refused_from``
+        self.untracked = 0
         self.frames_in = 0
         #: frames passed over by ``receive(only=...)``.
         self.skipped = 0
@@ -261,11 +302,16 @@ class MavlinkEndpoint:
         return gone
 
     def _touch(self, addr: Address, now: float) -> None:
-        known = addr in self._peers
+        if addr in self._peers:
+            self._peers[addr] = now
+            self.peers_seen[addr] += 1
+            return
+        if len(self._peers) >= self.max_peers:
+            self.peers_refused += 1  # over the cap: its frames are read, it gets nothing back
+            return
         self._peers[addr] = now
-        self.peers_seen[addr] += 1
-        if not known:
-            self._rebuild_dests()
+        _count_bounded(self.peers_seen, addr, self)
+        self._rebuild_dests()
 
     def _rebuild_dests(self) -> None:
         self._dests = self.remotes + tuple(a for a in self._peers if a not in self.remotes)
@@ -335,8 +381,13 @@ class MavlinkEndpoint:
             self.rejected["bad_crc"] += 1
             return None
         logged.append(frame.raw)  # valid frames go to the tlog, refused by signing or not
-        if self.signing_key is not None and not self._signature_ok(frame):
-            return None
+        if self.signing_key is not None:
+            reason = self._signature_problem(frame)
+            if reason is not None:
+                self.rejected[reason] += 1
+                kind = frame_kind(frame.msg_id, mavlink2.mavlink_map[frame.msg_id].msgname, frame.payload)
+                _count_bounded(self.refused_from, (addr, kind, reason), self)
+                return None
         msg = codec.decode_hot(frame) if frame.version == 2 else None
         if msg is None:
             try:
@@ -350,23 +401,24 @@ class MavlinkEndpoint:
         self.frames_in += 1
         return Received(msg, frame.msg_id, name, frame.sysid, frame.compid, addr, frame.signed, frame.raw)
 
-    def _signature_ok(self, frame: codec.Frame) -> bool:
+    def _signature_problem(self, frame: codec.Frame) -> str | None:
+        """Why a frame fails signing (a reason of :data:`REJECT_REASONS`), or None if it passes."""
         if not frame.signed:
-            self.rejected["unsigned"] += 1
-            return False
+            return "unsigned"
         raw = frame.raw
         if hashlib.sha256(self.signing_key + raw[:-6]).digest()[:6] != raw[-6:]:
-            self.rejected["bad_signature"] += 1
-            return False
+            return "bad_signature"
         lo, hi = _SIG_TS.unpack_from(raw, len(raw) - 12)
         ts = lo | (hi << 32)
+        now = signing_timestamp_now()
+        if ts > now + int(FUTURE_TOLERANCE_S * 100_000):
+            return "future_timestamp"  # the stream's last timestamp is left as it was
         key = (raw[-13], frame.sysid, frame.compid)
         last = self._streams.get(key)
-        if (last is not None and ts <= last) or (last is None and ts + 6_000_000 < self.mav.signing.timestamp):
-            self.rejected["replayed"] += 1
-            return False
+        if (last is not None and ts <= last) or (last is None and ts + 6_000_000 < now):
+            return "replayed"
         self._streams[key] = ts
-        return True
+        return None
 
     # ----------------------------------------------------------------- sending
 
@@ -378,11 +430,16 @@ class MavlinkEndpoint:
         return bytes(buf)
 
     def pack_hot(self, msg_id: int, values) -> bytes:
-        """Bytes of hot message ``msg_id`` (values in XML field order): the fast codec when unsigned."""
-        if self.signing_key is not None:
-            return self.pack(mavlink2.mavlink_map[msg_id](*values))
+        """Bytes of hot message ``msg_id`` (values in XML field order): the fast codec, signed
+        with the key when there is one (the bytes pymavlink would send)."""
         buf = codec.encode(msg_id, self.seq, self.system_id, self.component_id, values)
         self.seq = (self.seq + 1) & 0xFF
+        if self.signing_key is not None:
+            sig = self.mav.signing
+            buf = codec.sign_frame(
+                buf, codec.HOT_MESSAGES[msg_id].crc_extra, self.signing_key, sig.link_id, sig.timestamp
+            )
+            sig.timestamp += 1
         return buf
 
     def send(self, msg, to: Address | None = None) -> bytes:
