@@ -35,6 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fractional-order UAV swarm containment: SITL, MAVLink, zenoh and FMU co-simulation.",
     )
     parser.add_argument("--version", action="version", version=f"fomuav-link {__version__}")
+    parser.add_argument(
+        "--parent-pid",
+        type=int,
+        default=None,
+        help="end this process (SIGTERM) when its parent, process PID, dies (`fomuav run` sets it for its children)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -66,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_module", None):
         parser.print_help()
         return 2
+    if args.parent_pid is not None:
+        from .launch.orphans import die_with_parent
+
+        die_with_parent(args.parent_pid)
     module = _load(args._module)
     try:
         return int(module.main(args) or 0)

@@ -64,8 +64,9 @@ def _batch_schedule(pid: int) -> bool:
 
 
 def fomuav_argv(subcommand: str, *args: str) -> list[str]:
-    """``[sys.executable, "-m", "fomuav_link", subcommand, *args]``."""
-    return [sys.executable, "-m", "fomuav_link", subcommand, *map(str, args)]
+    """``[sys.executable, "-m", "fomuav_link", "--parent-pid", <this pid>, subcommand, *args]``:
+    the child ends when this process dies, SIGKILL included (:mod:`.orphans`)."""
+    return [sys.executable, "-m", "fomuav_link", "--parent-pid", str(os.getpid()), subcommand, *map(str, args)]
 
 
 def describe_returncode(rc: int | None) -> str:
