@@ -45,6 +45,7 @@ from fomuav_link.network import DelayedHistory, Topology, containment_errors, qu
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import delay_steps
 from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
+from fomuav_link.transport.safe_io import atomic_write
 
 from .process import StopRequested, outgoing_delays, receivers_of
 from .vehicle_client import SIGNALS_EVERY, VehicleAccess
@@ -412,8 +413,5 @@ class Follower:
             pass  # evaluated at the newest samples, counted as late
 
     def _write(self, uav: int, rec: dict[str, np.ndarray], stats: FollowerStats) -> Path:
-        path = self.out_dir / f"controller_{uav}.npz"
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, **rec, stats_json=np.array(json.dumps(asdict(stats))))
-        tmp.replace(path)
-        return path
+        stats_json = np.array(json.dumps(asdict(stats)))
+        return atomic_write(self.out_dir / f"controller_{uav}.npz", lambda fh: np.savez(fh, **rec, stats_json=stats_json))

@@ -24,6 +24,7 @@ from fomuav_link.errors import ProcessLost
 from fomuav_link.network import Topology
 from fomuav_link.scenario import Scenario
 from fomuav_link.transport.bus import BatchingPublisher, batch_size_for
+from fomuav_link.transport.safe_io import atomic_write
 
 from .process import StopRequested, outgoing_delays, receivers_of
 
@@ -112,8 +113,6 @@ class LeaderProcess:
             st.status, st.message = "interrupted", f"stopped by {exc}"
         finally:
             st.wall_s = time.monotonic() - wall0
-            path = self.out_dir / f"leader_{self.uav}.npz"
-            tmp = path.with_suffix(".tmp.npz")
-            np.savez(tmp, k=np.arange(steps + 1), x=xs, v_alpha=vs)
-            tmp.replace(path)
+            arrays = {"k": np.arange(steps + 1), "x": xs, "v_alpha": vs}
+            atomic_write(self.out_dir / f"leader_{self.uav}.npz", lambda fh: np.savez(fh, **arrays))
         return st

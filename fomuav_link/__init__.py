@@ -16,6 +16,7 @@ from .errors import (
     FMUVariableError,
     FomuavError,
     NumericalError,
+    OutputError,
     ProcessLost,
     ProtocolError,
     ScenarioError,
@@ -40,4 +41,5 @@ __all__ = [
     "ProcessLost",
     "UsageError",
     "StepTimeout",
+    "OutputError",
 ]

@@ -3,17 +3,21 @@
 Each subcommand lives in its own module that provides ``add_arguments(parser)``
 and ``main(args) -> int``; this file only lists them. Exit codes: 0 success,
 1 a run that failed (message names what failed), 2 bad input (argparse errors,
-bad scenario files), 130 interrupted.
+bad scenario files), 130 interrupted, 74 (EX_IOERR) a process that could not
+write its output (full disk, read-only file system; ``fomuav run`` itself then
+exits 1 with status ``io_error``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from . import __version__
 from .errors import ConfigError, FomuavError, TopologyError
+from .transport.safe_io import EX_IOERR, is_output_failure
 
 # name -> (module, one-line help). Modules are imported only when used, so a
 # slow import (fmpy, zenoh) never delays `fomuav --version`.
@@ -82,12 +86,28 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, TopologyError) as exc:  # bad input
         print(f"fomuav {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        if not is_output_failure(exc):
+            raise
+        return _output_failure(args.command, exc)
     except FomuavError as exc:
         print(f"fomuav {args.command}: failed: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"fomuav {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _output_failure(command: str, exc: OSError) -> int:
+    """One line (if it can still be written at all), then EX_IOERR -- or 1 for ``fomuav run``,
+    whose status ``io_error`` is a failed run; stdout/stderr are swapped for /dev/null so that
+    the interpreter's last flush onto a full disk cannot fail again."""
+    try:
+        print(f"fomuav {command}: io_error: {exc}", file=sys.stderr, flush=True)
+    except OSError:
+        pass
+    sys.stdout = sys.stderr = open(os.devnull, "w")
+    return 1 if command == "run" else EX_IOERR
 
 
 if __name__ == "__main__":  # pragma: no cover

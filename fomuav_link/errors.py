@@ -19,12 +19,15 @@ either::
     │   └── BadFMUError(ConfigError)     an FMU that is bad input: not an FMU, wrong kind or
     │       │                            version, no binary for this platform, refused by --strict
     │       └── FMUVariableError(KeyError)  missing or wrongly typed FMU variables
-    └── ProcessLost(RuntimeError)        a co-simulation process died or went silent
+    ├── ProcessLost(RuntimeError)        a co-simulation process died or went silent
+    └── OutputError(OSError)             a run's output cannot be written (full disk,
+                                         read-only file system); names the path
 
 Outside this tree the code raises only what the language asks for (``NotImplementedError`` in
 abstract methods) and the schema layer's ``TypeError`` for a schema that is itself wrong
 (``tests/core/test_errors.py`` checks). The command line maps ConfigError and TopologyError to
-exit 2, every other FomuavError to exit 1. An exception that is caught to keep a process alive
+exit 2, OutputError to 74 (EX_IOERR, the processes of a run; ``fomuav run`` itself ends with
+status ``io_error`` and exit 1), every other FomuavError to exit 1. An exception that is caught to keep a process alive
 (a callback, a message handler) goes through :func:`report_internal`: counted by the caller and
 written with its traceback to the process's log, never swallowed.
 """
@@ -50,6 +53,7 @@ __all__ = [
     "UsageError",
     "StepTimeout",
     "report_internal",
+    "OutputError",
 ]
 
 
@@ -117,6 +121,22 @@ class FMUVariableError(BadFMUError, KeyError):
 
 class ProcessLost(FomuavError, RuntimeError):
     """A co-simulation process died or stopped answering."""
+
+
+class OutputError(FomuavError, OSError):
+    """A run's output cannot be written: ``path`` and the operating system's ``errno`` /
+    ``strerror`` (ENOSPC, EROFS, EDQUOT, ...), or a preflight that finds it would not fit."""
+
+    def __init__(self, path, cause: OSError | str):
+        if isinstance(cause, OSError):
+            super().__init__(cause.errno, cause.strerror or str(cause))
+        else:
+            super().__init__(None, cause)
+        self.path = str(path)
+
+    def __str__(self) -> str:
+        code = f"[Errno {self.errno}] " if self.errno is not None else ""
+        return f"cannot write {self.path}: {code}{self.strerror}"
 
 
 def report_internal(where: str, exc: BaseException, stream: TextIO | None = None) -> None:

@@ -55,6 +55,7 @@ class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" 
     TIMEOUT = "timeout"
     FAILED = "failed"  # a component reported an error (e.g. the plant FMU's doStep); message says which
     INTERFERED = "interfered"  # someone other than the controllers acted on a vehicle (launch/interference.py)
+    IO_ERROR = "io_error"  # the run's output could not be written (full disk, read-only file system)
 
 
 # name -> trailing shape kind: "3" (.., 3), "" (per vehicle scalar); the leading axes are

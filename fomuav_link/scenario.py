@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import typing
 from dataclasses import dataclass, fields, replace
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from .errors import ScenarioError
+from .fractional.soe import N_NEAR
 from .kinds import (
     ClockKind,
     ControllerKind,
@@ -78,6 +80,15 @@ __all__ = [
 
 BUILTIN_DIR = Path(__file__).parent / "scenarios"
 BUILTIN_SCENARIOS = ("example1", "example2")
+
+# Upper bounds: far beyond any useful run, low enough that a typo is refused by name instead of
+# asking for terabytes of memory or days of compute.
+MAX_SCENARIO_BYTES = 4 * 1024 * 1024
+MAX_STEPS = 10_000_000  # control steps of a run (28 h at 10 ms)
+MAX_PLANT_SUBSTEPS = 1000
+MAX_NN_CENTRES = 1024
+MAX_FOLLOWERS = 254  # MAVLink system ids 1..254 (255 is the controllers' own)
+_KEY_CHUNK = re.compile(r"[A-Za-z0-9_.\-]+")
 
 
 # --------------------------------------------------------------------------- specs
@@ -128,6 +139,16 @@ class ClockSpec:
             whole_ratio(self.duration, self.dt) is not None,
             f"{path}.duration",
             f"must be a whole number of control steps dt={self.dt} (duration/dt = {self.duration / self.dt})",
+        )
+        _require(
+            self.steps <= MAX_STEPS,
+            f"{path}.duration",
+            f"{self.duration} s is {self.steps} control steps of {self.dt} s; at most {MAX_STEPS} are allowed",
+        )
+        _require(
+            self.plant_substeps <= MAX_PLANT_SUBSTEPS,
+            f"{path}.plant_substeps",
+            f"must be <= {MAX_PLANT_SUBSTEPS}, got {self.plant_substeps}",
         )
 
 
@@ -352,7 +373,12 @@ class ControllerSpec:
             f"{path}.m_hat0",
             f"must lie in [m_min, m_max] = [{self.m_min}, {self.m_max}], got {self.m_hat0}",
         )
-        _require(self.nn.centres >= 1, f"{path}.nn.centres", f"must be >= 1, got {self.nn.centres}")
+        _require(
+            1 <= self.nn.centres <= MAX_NN_CENTRES,
+            f"{path}.nn.centres",
+            f"must lie in 1..{MAX_NN_CENTRES} (each centre costs every controller work at every step), "
+            f"got {self.nn.centres}",
+        )
         _require(self.nn.width > 0, f"{path}.nn.width", f"must be > 0, got {self.nn.width}")
         _require(self.nn.span > 0, f"{path}.nn.span", f"must be > 0, got {self.nn.span}")
 
@@ -400,6 +426,13 @@ class SitlSpec:
     max_peers: int = 16
 
     def _check(self, path: str) -> None:
+        lat, lon, alt = self.home
+        _require(-90 <= lat <= 90, f"{path}.home", f"latitude must lie in [-90, 90] deg, got {lat}")
+        _require(-180 <= lon <= 180, f"{path}.home", f"longitude must lie in [-180, 180] deg, got {lon}")
+        _require(-500 <= alt <= 10_000, f"{path}.home", f"altitude must lie in [-500, 10000] m AMSL, got {alt}")
+        _require(
+            0 < self.peer_timeout <= 3600, f"{path}.peer_timeout", f"must lie in (0, 3600] s, got {self.peer_timeout}"
+        )
         _require(1 <= self.max_peers <= 4096, f"{path}.max_peers", f"must lie in 1..4096, got {self.max_peers}")
         _require(not (self.insecure and self.signing_key), f"{path}.insecure", "cannot be true with a signing_key set")
         _require(self.lockstep_timeout > 0, f"{path}.lockstep_timeout", f"must be > 0 s, got {self.lockstep_timeout}")
@@ -458,6 +491,13 @@ class ZenohSpec:
     base_port: int = 17450
     multicast_scouting: bool = False
 
+    def _check(self, path: str) -> None:
+        _require(
+            bool(_KEY_CHUNK.fullmatch(self.run)),
+            f"{path}.run",
+            f"must be a zenoh key chunk (letters, digits, '_', '-', '.'), got {self.run!r}",
+        )
+
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -497,6 +537,13 @@ class RunSpec:
             isinstance(k, int) and not isinstance(k, bool) and k >= 1,
             f"{path}.followers_per_process",
             f"must be an integer >= 1, got {k!r}",
+        )
+
+    def _check(self, path: str) -> None:
+        _require(
+            0 < self.start_timeout <= 3600,
+            f"{path}.start_timeout",
+            f"must lie in (0, 3600] s, got {self.start_timeout}",
         )
 
 
@@ -728,6 +775,12 @@ def _check_scenario(sc: Scenario) -> None:
         "followers",
         f"ids must be 0..N-1 with followers first, then leaders; got followers {list(sc.follower_ids)}, leaders {list(sc.leader_ids)}",
     )
+    _require(
+        len(sc.followers) <= MAX_FOLLOWERS,
+        "followers",
+        f"at most {MAX_FOLLOWERS} followers (MAVLink system ids), got {len(sc.followers)}",
+    )
+    _require(sc.network.delay >= 0, "network.delay", f"must be >= 0 s, got {sc.network.delay}")
     fset, allset = set(sc.follower_ids), set(ids)
     seen = set()
     for i, link in enumerate(sc.network.links):
@@ -737,12 +790,42 @@ def _check_scenario(sc: Scenario) -> None:
         _require(link.sender != link.receiver, f"{p}.sender", "a follower cannot listen to itself")
         _require(link.weight > 0, f"{p}.weight", f"must be > 0, got {link.weight}")
         _require(sc.network.link_delay(link) >= 0, f"{p}.delay", "must be >= 0 s")
+        _require(
+            sc.network.link_delay(link) <= sc.clock.duration,
+            f"{p}.delay" if link.delay >= 0 else "network.delay",
+            f"{sc.network.link_delay(link)} s is longer than the run (clock.duration = {sc.clock.duration} s)",
+        )
         _require((link.sender, link.receiver) not in seen, p, f"duplicate link {link.sender} -> {link.receiver}")
         seen.add((link.sender, link.receiver))
-    _require(sc.network.delay >= 0, "network.delay", f"must be >= 0 s, got {sc.network.delay}")
     for i, f in enumerate(sc.followers):
         assert f.vehicle is not None
         f.vehicle._check(f"followers[{i}].vehicle")
+        weight = f.vehicle.max_mass * sc.model.g
+        _require(
+            f.vehicle.max_thrust > weight,
+            f"followers[{i}].vehicle.max_thrust",
+            f"{f.vehicle.max_thrust} N cannot lift the heaviest total mass {f.vehicle.max_mass:g} kg "
+            f"(weight {weight:.4g} N): nothing could fly",
+        )
+    if sc.numerics.memory == "soe":
+        _require(
+            sc.numerics.horizon(sc.clock) > N_NEAR * sc.clock.dt,
+            "clock.duration" if sc.numerics.soe_horizon == 0 else "numerics.soe_horizon",
+            f"must be > {N_NEAR * sc.clock.dt:g} s with memory 'soe' (the kernel's exact near field is "
+            f"{N_NEAR} steps of {sc.clock.dt} s); got {sc.numerics.horizon(sc.clock)} s (or use memory 'full')",
+        )
+    base = sc.sitl.base_port
+    _require(
+        base + max(sc.follower_ids) <= 65535,
+        "sitl.base_port",
+        f"{base} + vehicle id {max(sc.follower_ids)} = {base + max(sc.follower_ids)} is not a UDP port (max 65535)",
+    )
+    n_proc = len(ids) + 1  # every UAV process and the launcher's monitor/router
+    _require(
+        1 <= sc.zenoh.base_port and sc.zenoh.base_port + n_proc - 1 <= 65535,
+        "zenoh.base_port",
+        f"{sc.zenoh.base_port} .. {sc.zenoh.base_port + n_proc - 1} ({n_proc} processes) are not all TCP ports",
+    )
     for i, ld in enumerate(sc.leaders):
         ld.trajectory._check(f"leaders[{i}].trajectory")
     sc.run._check("run")
@@ -759,10 +842,20 @@ def load_scenario(source: str | Path | None = None) -> Scenario:
     ``None`` is ``example2``). Errors name the file and the field."""
     path = _resolve(source)
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        raw = Path(path).read_bytes()
     except FileNotFoundError:
         raise ScenarioError("", f"scenario file not found: {path}") from None
+    except OSError as exc:
+        raise ScenarioError("", f"cannot read scenario file {path}: {exc}") from None
+    if len(raw) > MAX_SCENARIO_BYTES:
+        raise ScenarioError("", f"{path}: {len(raw)} bytes, more than a scenario file can be ({MAX_SCENARIO_BYTES})")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ScenarioError("", f"{path}: not UTF-8 (TOML must be): byte {exc.start} (line {line})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError("", f"{path}: not valid TOML: {exc}") from None
     try:

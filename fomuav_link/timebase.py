@@ -12,7 +12,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["RATIO_REL_TOL", "whole_ratio", "DelaySteps", "delay_steps", "time_boot_ms", "step_of_time_boot_ms"]
+__all__ = [
+    "RATIO_REL_TOL",
+    "whole_ratio",
+    "DelaySteps",
+    "delay_steps",
+    "time_boot_ms",
+    "step_of_time_boot_ms",
+    "lockstep_dt_problem",
+]
 
 RATIO_REL_TOL = 1e-9
 """``value / unit`` counts as the whole number ``m`` when ``|value/unit - m| <= RATIO_REL_TOL *
@@ -58,3 +66,11 @@ def time_boot_ms(k: int, dt: float) -> int:
 def step_of_time_boot_ms(ms: int, dt: float) -> int:
     """The step whose stamp is ``ms`` (inverse of :func:`time_boot_ms`)."""
     return int(round(ms / (dt * 1000.0)))
+
+
+def lockstep_dt_problem(dt: float) -> str | None:
+    """Why ``dt`` cannot be the control step of a lockstep run, or None: lockstep matches a
+    setpoint to its step by the wire's ``time_boot_ms``, so ``dt`` must be a whole number of ms."""
+    if whole_ratio(dt, 1e-3) is None:
+        return f"lockstep needs a whole number of milliseconds (MAVLink time_boot_ms), got {dt} s"
+    return None

@@ -36,7 +36,7 @@ from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
 from fomuav_link.sitl.plants import parse_plant_spec
 
 from fomuav_link._cli_sim import add_fmu_arguments
-from fomuav_link.errors import ConfigError, ProcessLost
+from fomuav_link.errors import ConfigError, OutputError, ProcessLost
 from fomuav_link.kinds import (
     CLOCK_KINDS,
     CONTROLLER_KINDS,
@@ -57,10 +57,12 @@ from fomuav_link.scenario import (
     parse_scenario,
     scenario_to_dict,
 )
+from fomuav_link.transport.safe_io import EX_IOERR, describe_filesystem, is_output_failure, write_text
 from fomuav_link.transport.signing import new_key, write_key_file
 
 from .launcher import ProcessSpec, SupervisionResult, Supervisor, fomuav_argv
 from .ports import free_port_block
+from .preflight import check_output, check_scenario
 
 __all__ = [
     "add_arguments",
@@ -316,14 +318,21 @@ def run_distributed(
         progress = Progress("run", sc.clock.dt, quiet=True)
 
     out = Path(out)
+    warnings = check_scenario(sc)  # ScenarioError naming the field, before anything starts
     opt = replace(opt, plant=resolve_plant(opt.plant))
-    contract = plant_contract(sc, opt)
+    contract = plant_contract(sc, opt)  # --strict refuses a foreign FMU here, before anything is written
     if contract is not None:
         print(contract.text(), file=sys.stderr, flush=True)  # once, at start
-    for sub in ("vehicles", "signals", "logs"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    scenario_file = out / "scenario.toml"  # what every process reads; the run directory's one scenario file
-    scenario_file.write_text(dump_scenario_toml(sc))
+    info_io = {
+        "warnings": warnings,
+        "output_estimate_bytes": check_output(out, sc, plots=plots and write_outputs, csv=csv and write_outputs),
+    }
+    try:
+        for sub in ("vehicles", "signals", "logs"):
+            (out / sub).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(exc.filename or out, exc) from None
+    scenario_file = write_text(out / "scenario.toml", dump_scenario_toml(sc))  # what every process reads
     signing = signing_mode(sc)
     key_file = None
     if signing == "per-run key":
@@ -331,7 +340,9 @@ def run_distributed(
         key_file.unlink(missing_ok=True)  # a stale one from an interrupted run in the same directory
         write_key_file(key_file, new_key())
     try:
-        return _run_keyed(sc, out, opt, scenario_file, key_file, signing, progress, write_outputs, plots, csv, contract)
+        run = _run_keyed(sc, out, opt, scenario_file, key_file, signing, progress, write_outputs, plots, csv, contract)
+        run.info.update(info_io)
+        return run
     finally:
         if key_file is not None:
             key_file.unlink(missing_ok=True)
@@ -424,44 +435,85 @@ def _run_keyed(
     if interference.interfered and sres.status != "interrupted":
         then = f"; then: {sres.message}" if sres.message else ""
         sres.status, sres.message = "interfered", interference.message() + then
-    (out / "processes.json").write_text(
-        json.dumps({**sres.to_dict(), "interference": info["interference"]}, indent=2) + "\n"
-    )
+    io = _child_output_failure(sres)
+    if io is not None:
+        sres.status, sres.message = "io_error", io
     result = metrics = None
-    if write_outputs:
-        from fomuav_link.report import write_run_directory
-        from fomuav_link.results import RunStatus
-
-        from .gather import collect_result, run_statistics
-
-        progress.phase("reading the logs (vehicles/, signals/)")
-        info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
-        (out / "statistics.json").write_text(json.dumps(info["statistics"], indent=2) + "\n")
-        try:
-            result = collect_result(
-                sc,
-                out / "vehicles",
-                out / "signals",
-                RunStatus(sres.status),
-                sres.message,
-                info,
-                absent=contract.absent if contract is not None else (),
-            )
-        except ProcessLost as exc:  # the vehicles wrote no logs
-            sres.message += f"; no result: {exc}"
-        else:
-            rtf = info["statistics"]["totals"].get("real_time_factor")
-            if rtf is not None and sres.status == "completed":
-                result.info["real_time_factor"] = rtf
-            result.info["wall_time_s"] = sres.elapsed_s
-            metrics, _ = write_run_directory(result, out, plots=plots, csv=csv, phase=progress.phase)
+    try:
+        write_text(
+            out / "processes.json",
+            json.dumps({**sres.to_dict(), "interference": info["interference"]}, indent=2) + "\n",
+        )
+        if write_outputs:
+            result, metrics = _write_results(sc, out, sres, info, plots, csv, progress, contract)
+    except OSError as exc:
+        if not is_output_failure(exc):
+            raise
+        first = exc if isinstance(exc, OutputError) else OutputError(exc.filename or out, exc)
+        sres.status, sres.message = "io_error", io or str(first)
     return DistributedRun(sres, result, metrics, out, info)
+
+
+def _child_output_failure(sres: SupervisionResult) -> str | None:
+    """The first process that exited EX_IOERR (it could not write its output), as one message:
+    its own last line when its log could still take it, else what its file system says."""
+    for o in sres.outcomes:
+        if o.returncode == EX_IOERR:
+            line = ""
+            try:
+                line = next(
+                    (x for x in reversed(Path(o.log).read_text(errors="replace").splitlines()) if "io_error" in x), ""
+                )
+            except OSError:
+                pass
+            detail = (
+                line.split("io_error: ", 1)[-1]
+                if line
+                else f"cannot write under {Path(o.log).parent.parent}: {describe_filesystem(o.log)}"
+            )
+            return f"{detail} ({o.name}, pid {o.pid}, stopped: exit {EX_IOERR})"
+    return None
+
+
+def _write_results(
+    sc: Scenario, out: Path, sres: SupervisionResult, info: dict, plots: bool, csv: bool, progress: Progress, contract
+):
+    """statistics.json, then the RunResult and the run directory (metrics, series, plots, report)."""
+    from fomuav_link.report import write_run_directory
+    from fomuav_link.results import RunStatus
+
+    from .gather import collect_result, run_statistics
+
+    progress.phase("reading the logs (vehicles/, signals/)")
+    info["statistics"] = run_statistics(sc, out / "vehicles", out / "signals")
+    write_text(out / "statistics.json", json.dumps(info["statistics"], indent=2) + "\n")
+    try:
+        result = collect_result(
+            sc,
+            out / "vehicles",
+            out / "signals",
+            RunStatus(sres.status),
+            sres.message,
+            info,
+            absent=contract.absent if contract is not None else (),
+        )
+    except ProcessLost as exc:  # the vehicles wrote no logs
+        sres.message += f"; no result: {exc}"
+        return None, None
+    rtf = info["statistics"]["totals"].get("real_time_factor")
+    if rtf is not None and sres.status == "completed":
+        result.info["real_time_factor"] = rtf
+    result.info["wall_time_s"] = sres.elapsed_s
+    metrics, _ = write_run_directory(result, out, plots=plots, csv=csv, phase=progress.phase)
+    return result, metrics
 
 
 def main(args) -> int:
     from fomuav_link._cli_sim import default_out
 
     sc = resolve_run_scenario(args)
+    for warning in check_scenario(sc):
+        print(f"fomuav run: warning: {warning}", file=sys.stderr, flush=True)
     parse_plant_spec(args.plant)  # early ConfigError for bad specs
     if args.signals_every < 0:
         raise ConfigError(f"--signals-every: must be >= 0, got {args.signals_every}")
@@ -484,6 +536,9 @@ def main(args) -> int:
     run = run_distributed(sc, out, opt, progress=progress, plots=not args.no_plots, csv=not args.no_csv)
     s = run.supervision
     progress.close()
+    if s.status == "io_error":  # one line: the path and the error (the disk may take no more)
+        print(f"fomuav run: io_error: {s.message}", file=sys.stderr, flush=True)
+        return 1
     rtf = run.result.info.get("real_time_factor") if run.result is not None and sc.clock.mode == "lockstep" else None
     print(
         f"{sc.name} / {sc.controller.kind} distributed ({len(run.supervision.outcomes)} processes, "

@@ -217,6 +217,8 @@ def main(args: argparse.Namespace) -> int:
             prof.dump_stats(prof_path.format(pid=os.getpid()))
     else:
         result = emu.run()
+    if result.status is ExitStatus.IO_ERROR:
+        raise result.error  # OutputError: the CLI prints it in one line and exits EX_IOERR (74)
     print(
         f"fomuav sitl: {result.status.value} after {result.steps_done} steps; logs in {cfg.log_dir}",
         file=sys.stderr,

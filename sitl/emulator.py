@@ -36,11 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fomuav_link.errors import ConfigError, FMUError, NumericalError
+from fomuav_link.errors import ConfigError, FMUError, NumericalError, OutputError
 from fomuav_link.kinds import PORTS_KINDS, START_KINDS
 from fomuav_link.model.plant import Plant
 from fomuav_link.scenario import Scenario
-from fomuav_link.timebase import whole_ratio
+from fomuav_link.timebase import lockstep_dt_problem
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
@@ -112,10 +112,9 @@ class EmulatorConfig:
             raise ConfigError(f"ports: must be one of {PORTS_KINDS}, got {self.ports!r}")
         if self.start not in START_KINDS[1:]:
             raise ConfigError(f"start: must be one of {START_KINDS[1:]}, got {self.start!r}")
-        if self.clock == "lockstep" and whole_ratio(self.scenario.clock.dt, 1e-3) is None:
-            raise ConfigError(
-                f"clock.dt: lockstep needs a whole number of milliseconds (time_boot_ms), got {self.scenario.clock.dt} s"
-            )
+        problem = lockstep_dt_problem(self.scenario.clock.dt) if self.clock == "lockstep" else None
+        if problem:
+            raise ConfigError(f"clock.dt: {problem}")
         for vid in self.vehicle_ids:
             self.scenario.follower(vid)
             if not 0 < self.bind_of(vid)[1] < 65536:
@@ -130,17 +129,20 @@ class ExitStatus(enum.Enum):
     STOPPED = "stopped"  # SIGINT/SIGTERM (or stop()) -- the normal end
     DIVERGED = "diverged"  # the plant reported a non-finite state
     FAILED = "failed"  # the plant reported an error (e.g. the FMU's doStep); message has its log
+    IO_ERROR = "io_error"  # a log could not be written (full disk, read-only): stopped, logs cut clean
 
 
 @dataclass(frozen=True)
 class EmulatorResult:
-    """``status``, ``steps_done``, and the realtime clock's ``late_steps``/``deadline_misses``."""
+    """``status``, ``steps_done``, the realtime clock's ``late_steps``/``deadline_misses``, and
+    for ``io_error`` the OutputError (``error``)."""
 
     status: ExitStatus
     steps_done: int
     late_steps: int
     deadline_misses: int
     message: str = ""
+    error: OutputError | None = None
 
 
 class Emulator:
@@ -230,7 +232,7 @@ class Emulator:
 
     def run(self, install_signals: bool = True) -> EmulatorResult:
         """Open the endpoints, serve and step until stopped; always writes the logs."""
-        status, message = ExitStatus.STOPPED, ""
+        status, message, error = ExitStatus.STOPPED, "", None
         with ExitStack() as stack:
             for link in self.vehicles:
                 stack.enter_context(link.ep)
@@ -245,18 +247,27 @@ class Emulator:
                 self._loop(wake_r)
             except NumericalError as exc:
                 status, message = ExitStatus.DIVERGED, str(exc)
-                for link in self.vehicles:
-                    link.status(2, "plant diverged; stopped")
+                try:
+                    for link in self.vehicles:
+                        link.status(2, "plant diverged; stopped")
+                except OutputError as io:
+                    status, message, error = ExitStatus.IO_ERROR, f"{io} (after: {exc})", io
             except FMUError as exc:
                 status, message = ExitStatus.FAILED, f"at step {self.k}: {exc}"
                 for link in self.vehicles:
                     link.status(2, "plant FMU failed; stopped")
+            except OutputError as exc:  # every writer stops; the tlogs are cut at a record boundary
+                status, message, error = ExitStatus.IO_ERROR, str(exc), exc
             finally:
-                self.write_outputs()
+                try:
+                    self.write_outputs()
+                except OutputError as exc:
+                    if status is not ExitStatus.IO_ERROR:
+                        status, message, error = ExitStatus.IO_ERROR, str(exc), exc
                 close = getattr(self.plant, "close", None)
                 if close is not None:
                     close()
-        return EmulatorResult(status, self.k, self.clock.late_steps, self.clock.deadline_misses, message)
+        return EmulatorResult(status, self.k, self.clock.late_steps, self.clock.deadline_misses, message, error)
 
     def _install_signals(self, stack: ExitStack, wake_w: socket.socket) -> None:
         def handler(signum, frame):

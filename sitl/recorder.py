@@ -26,10 +26,12 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
+
+from fomuav_link.errors import OutputError
+from fomuav_link.transport.safe_io import atomic_write, write_text
 
 __all__ = ["Recorder"]
 
@@ -90,9 +92,12 @@ class Recorder:
 
     def write(self, log_dir: Path, row: int, vehicle_id: int, summary: dict, param_events=()) -> None:
         """Write ``vehicle_<id>.npz`` and ``vehicle_<id>_summary.json`` for process row ``row``
-        (atomically: temporary file then rename)."""
+        (atomically: temporary file then rename; OutputError naming the file, no temporary left)."""
         K = self.K
-        log_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            log_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(log_dir, exc) from None
         arrays = dict(
             t=self.t[: K + 1],
             x=self.x[row, : K + 1],
@@ -108,12 +113,5 @@ class Recorder:
             param_name=np.array([e[1] for e in param_events], dtype=str),
             param_value=np.array([e[2] for e in param_events], dtype=np.float64),
         )
-        npz = log_dir / f"vehicle_{vehicle_id}.npz"
-        tmp = log_dir / f".vehicle_{vehicle_id}.npz.tmp"
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, npz)
-        js = log_dir / f"vehicle_{vehicle_id}_summary.json"
-        tmpj = log_dir / f".vehicle_{vehicle_id}_summary.json.tmp"
-        tmpj.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-        os.replace(tmpj, js)
+        atomic_write(log_dir / f"vehicle_{vehicle_id}.npz", lambda fh: np.savez(fh, **arrays))
+        write_text(log_dir / f"vehicle_{vehicle_id}_summary.json", json.dumps(summary, indent=2, sort_keys=True) + "\n")

@@ -10,6 +10,11 @@ descriptor opened ``O_APPEND`` (:meth:`TlogWriter.write_many`: the records of on
 write in progress, and the file always parses up to its last complete record. :func:`read_tlog` returns the complete records and how many trailing bytes were left (a
 torn last record, or bytes that are not MAVLink).
 
+A write that fails (ENOSPC, EROFS, EIO...) or comes back short (a nearly full disk) is undone:
+the file is truncated back to the end of the last whole record, closed, and
+:class:`~fomuav_link.errors.OutputError` names the path; later writes are refused the same way.
+So even a full disk leaves a log that parses to its last record.
+
 The timestamp clock is the caller's: the SITL vehicles use a fixed epoch plus simulated time in
 lockstep (:data:`LOCKSTEP_EPOCH_US`, reproducible logs) and the wall clock in real time. MAVProxy
 stores its link number in the two low bits of the timestamp; we leave them as they are.
@@ -17,12 +22,13 @@ stores its link number in the two low bits of the timestamp; we leave them as th
 
 from __future__ import annotations
 
+import errno
 import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import TransportError
+from ..errors import OutputError, TransportError
 from .mavlink_codec import frame_length
 
 __all__ = ["LOCKSTEP_EPOCH_US", "TlogWriter", "TlogRecord", "TlogContents", "read_tlog"]
@@ -44,6 +50,9 @@ class TlogWriter:
         self.path = Path(path)
         self._fd: int | None = None
         self.records = 0
+        self.size = 0  # bytes of whole records written
+        #: the write failure that closed this log (OutputError), or None
+        self.error: OutputError | None = None
 
     def open(self) -> TlogWriter:
         """Create the file (truncating an old one) and its parent directory."""
@@ -52,7 +61,8 @@ class TlogWriter:
             try:
                 self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
             except OSError as exc:
-                raise TransportError(f"cannot open tlog {self.path}: {exc}") from None
+                raise OutputError(self.path, exc) from None
+            self.size = 0
         return self
 
     @property
@@ -61,19 +71,37 @@ class TlogWriter:
 
     def write(self, t_us: int, packet: bytes) -> None:
         """Append one record: ``t_us`` (int, microseconds since the Unix epoch) and ``packet``."""
-        if self._fd is None:
-            raise TransportError(f"tlog {self.path} is not open")
-        os.write(self._fd, _TS.pack(t_us) + packet)
-        self.records += 1
+        self._append(_TS.pack(t_us) + packet, 1)
 
     def write_many(self, t_us: int, packets) -> None:
         """Append one record per packet, all stamped ``t_us``, in a single ``os.write`` (a regular
         file write completes or does not start, so a kill cannot tear it)."""
-        if self._fd is None:
-            raise TransportError(f"tlog {self.path} is not open")
         stamp = _TS.pack(t_us)
-        os.write(self._fd, b"".join(stamp + p for p in packets))
-        self.records += len(packets)
+        self._append(b"".join(stamp + p for p in packets), len(packets))
+
+    def _append(self, buf: bytes, n_records: int) -> None:
+        if self._fd is None:
+            raise self.error or TransportError(f"tlog {self.path} is not open")
+        try:
+            written = os.write(self._fd, buf)
+        except OSError as exc:
+            self._fail(exc)
+        if written != len(buf):  # a short write: the disk filled up under us
+            self._fail(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+        self.size += written
+        self.records += n_records
+
+    def _fail(self, exc: OSError):
+        """Cut the file back to its last whole record, close it, raise (and keep) OutputError."""
+        fd, self._fd = self._fd, None
+        try:
+            os.ftruncate(fd, self.size)
+        except OSError:
+            pass  # read-only or gone: nothing of the failed write can be there to cut
+        finally:
+            os.close(fd)
+        self.error = OutputError(self.path, exc)
+        raise self.error from None
 
     def close(self) -> None:
         """Close the file (idempotent)."""

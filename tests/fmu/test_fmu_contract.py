@@ -66,7 +66,7 @@ def test_strict_refuses_the_foreign_fmu_with_exit_2_in_sim_run_and_sitl(double_i
 
 
 def test_our_fmu_fulfils_the_whole_contract(fractional_fmu):
-    sc = apply_overrides(load_scenario("example2"), duration=0.1)
+    sc = apply_overrides(load_scenario("example2"), duration=0.2)
     plant = FMUPlant(fractional_fmu, sc, [0], strict=True)
     assert plant.contract.rows == [] and plant.absent == ()
     plant.contract.check_strict()  # no error

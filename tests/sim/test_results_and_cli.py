@@ -250,7 +250,7 @@ def test_fomuav_sim_rejects_a_bad_scenario_with_exit_2(tmp_path):
     proc = subprocess.run([FOMUAV, "sim", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert proc.returncode == 2 and "clock.dt" in proc.stderr
     proc = subprocess.run(
-        [FOMUAV, "sim", "--plant", "matlab", "--duration", "0.1", "--out", str(tmp_path / "o")],
+        [FOMUAV, "sim", "--plant", "matlab", "--duration", "0.2", "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
     )
