@@ -11,6 +11,7 @@ ours (they are anchors, never targets).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable
@@ -180,6 +181,8 @@ def run_report_markdown(
         f"- gains: l1 {c.lambda1}, l2 {c.lambda2}, rho {c.rho}, k1 {c.k1}, k2 {c.k2}, "
         f"gamma_m {c.gamma_m}, gamma_w {c.gamma_w}, m_hat(0) {c.m_hat0} kg, NN {c.nn.centres} centres",
     ]
+    if "realtime_summary" in info:  # launch/realtime.py: late steps, deadline misses, lag, latency
+        lines.append(f"- {info['realtime_summary']}")
     for key in ("plant", "wire", "wall_time_s", "real_time_factor"):
         if key in info:
             lines.append(f"- {key.replace('_', ' ')}: {_fmt(info[key]) if isinstance(info[key], float) else info[key]}")
@@ -266,7 +269,10 @@ def write_run_directory(
     p.write_text(dump_scenario_toml(result.scenario))
     written.append(p)
     p = d / "metrics.json"
-    p.write_text(metrics.to_json() + "\n")
+    data = metrics.to_dict()
+    if "realtime" in result.info:  # a realtime distributed run's quality (launch/realtime.py)
+        data["realtime"] = result.info["realtime"]
+    p.write_text(json.dumps(data, indent=2) + "\n")
     written.append(p)
     say("writing time series (timeseries.npz" + (", .csv)" if csv else ")"))
     written += result.save(d, csv=csv)

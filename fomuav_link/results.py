@@ -56,6 +56,7 @@ class RunStatus(str, enum.Enum):  # noqa: UP042 - str() must stay "RunStatus.X" 
     FAILED = "failed"  # a component reported an error (e.g. the plant FMU's doStep); message says which
     INTERFERED = "interfered"  # someone other than the controllers acted on a vehicle (launch/interference.py)
     IO_ERROR = "io_error"  # the run's output could not be written (full disk, read-only file system)
+    DEGRADED = "degraded"  # realtime: more late steps or deadline misses than the scenario allows
 
 
 # name -> trailing shape kind: "3" (.., 3), "" (per vehicle scalar); the leading axes are

@@ -110,12 +110,17 @@ class ModelSpec:
 @dataclass(frozen=True)
 class ClockSpec:
     """Simulated time: control step ``dt`` (s), ``plant_substeps`` plant steps per control step,
-    run ``duration`` (s, a whole number of control steps), clock ``mode`` for distributed runs."""
+    run ``duration`` (s, a whole number of control steps), clock ``mode`` for distributed runs.
+    A ``realtime`` run whose share of late steps (begun > dt/10 late) exceeds ``max_late_share``,
+    or of deadline misses (> dt late, or steps a controller skipped) ``max_miss_share``, ends
+    ``degraded`` with the figures."""
 
     dt: float = 0.01
     plant_substeps: int = 1
     duration: float = 60.0
     mode: ClockKind = "lockstep"
+    max_late_share: float = 0.01
+    max_miss_share: float = 0.001
 
     @property
     def steps(self) -> int:
@@ -145,6 +150,9 @@ class ClockSpec:
             f"{path}.duration",
             f"{self.duration} s is {self.steps} control steps of {self.dt} s; at most {MAX_STEPS} are allowed",
         )
+        for name in ("max_late_share", "max_miss_share"):
+            v = getattr(self, name)
+            _require(0 <= v <= 1, f"{path}.{name}", f"must lie in [0, 1], got {v}")
         _require(
             self.plant_substeps <= MAX_PLANT_SUBSTEPS,
             f"{path}.plant_substeps",

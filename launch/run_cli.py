@@ -435,6 +435,13 @@ def _run_keyed(
     if interference.interfered and sres.status != "interrupted":
         then = f"; then: {sres.message}" if sres.message else ""
         sres.status, sres.message = "interfered", interference.message() + then
+    from .realtime import realtime_quality
+
+    rt = realtime_quality(sc, out / "vehicles", out / "signals")
+    if rt is not None:
+        info["realtime"], info["realtime_summary"] = rt.to_dict(), rt.message()
+        if rt.degraded and sres.status == "completed":
+            sres.status, sres.message = "degraded", rt.message()
     io = _child_output_failure(sres)
     if io is not None:
         sres.status, sres.message = "io_error", io

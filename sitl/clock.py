@@ -10,8 +10,9 @@ whether to step ``k -> k+1`` now (:meth:`Clock.ready`). Times are wall seconds o
   wall seconds after the step began enters the failsafe. With no holder left it steps at the
   wall-clock rate.
 - :class:`RealtimeClock`: step ``k -> k+1`` is due at ``t0 + (k+1) dt``; a step begun more than
-  ``dt/10`` late counts as late, more than ``dt`` as a deadline miss; a vehicle whose newest
-  setpoint is ``timeout`` simulated seconds old enters the failsafe.
+  ``dt/10`` late counts as late, more than ``dt`` as a deadline miss (every step's lag is kept
+  in ``lags``: :func:`lag_summary`); a vehicle whose newest setpoint is ``timeout`` simulated
+  seconds old enters the failsafe.
 
 What a clock needs of a vehicle is :class:`ClockVehicle` (``VehicleEndpoint`` provides it).
 """
@@ -26,7 +27,7 @@ from typing import Protocol
 from fomuav_link.kinds import CLOCK_KINDS
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US
 
-__all__ = ["Clock", "ClockVehicle", "LockstepClock", "RealtimeClock", "make_clock", "CLOCK_KINDS"]
+__all__ = ["Clock", "ClockVehicle", "LockstepClock", "RealtimeClock", "make_clock", "lag_summary", "CLOCK_KINDS"]
 
 
 class ClockVehicle(Protocol):
@@ -114,6 +115,7 @@ class RealtimeClock:
         self.timeouts = [float(t) for t in timeouts]
         self.late_steps = 0
         self.deadline_misses = 0
+        self.lags: list[float] = []  # s, how late each step began (its lag behind t0 + (k+1) dt)
         self._t0 = 0.0
 
     def start(self, now: float) -> None:
@@ -127,6 +129,7 @@ class RealtimeClock:
         if now < due:
             return False
         lag = now - due
+        self.lags.append(lag)
         if lag > 0.1 * self.dt:
             self.late_steps += 1
         if lag > self.dt:
@@ -141,6 +144,17 @@ class RealtimeClock:
 
     def stamp_us(self, k: int) -> int:
         return time.time_ns() // 1000
+
+
+def lag_summary(lags: Sequence[float]) -> dict:
+    """Percentiles of step lags (s): ``p50``, ``p90``, ``p99``, ``max`` (empty: {})."""
+    if not lags:
+        return {}
+    a = sorted(lags)
+    n = len(a)
+    return {q: a[min(n - 1, int(round(f * (n - 1))))] for q, f in (("p50", 0.5), ("p90", 0.9), ("p99", 0.99))} | {
+        "max": a[-1]
+    }
 
 
 def make_clock(kind: str, dt: float, timeouts: Sequence[float]) -> Clock:

@@ -44,7 +44,7 @@ from fomuav_link.timebase import lockstep_dt_problem
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
-from .clock import CLOCK_KINDS, Clock, make_clock
+from .clock import CLOCK_KINDS, Clock, lag_summary, make_clock
 from .ground import Ground
 from .modes import Mode
 from .recorder import Recorder
@@ -403,6 +403,7 @@ class Emulator:
             "failsafe_steps": link.failsafe_steps,
             "late_steps": self.clock.late_steps,
             "deadline_misses": self.clock.deadline_misses,
+            "step_lag_s": lag_summary(getattr(self.clock, "lags", ())),
             "peers": {f"{h}:{p}": n for (h, p), n in ep.peers_seen.items()},
             "peers_dropped": ep.peers_dropped,
             "peers_refused": ep.peers_refused,
