@@ -40,7 +40,7 @@ from fomuav_link.scenario import AutopilotSpec, ControllerSpec
 from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
-from fomuav_link.transport.message_kinds import message_kind
+from fomuav_link.transport.message_kinds import is_control, message_kind
 
 from . import telemetry as tm
 from .commands import COMMAND_NAMES, execute
@@ -67,6 +67,7 @@ VEHICLE_REJECT_REASONS = (
 
 RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 2, 3, 4
 SEV_CRITICAL, SEV_WARNING, SEV_INFO = 2, 4, 6
+OBSERVER_INTERVAL_S = 0.1  # telemetry period of peers that only observe (10 Hz)
 # SYS_STATUS sensor bits: gyro, accel, mag, baro, GPS, attitude, local position (XY), AHRS
 _SENSORS = 1 | 2 | 4 | 8 | 32 | 2048 | 16384 | 0x200000
 _PREARM = 0x10000000
@@ -152,6 +153,8 @@ class VehicleEndpoint:
         self.k = 0
         self.snapshot: tm.VehicleSnapshot | None = None
         self.periods = {mid: self._period(s) for mid, s in tm.DEFAULT_INTERVALS_S.items()}
+        #: steps between the telemetry datagrams of peers that only observe (10 Hz)
+        self.observer_period = self._period(OBSERVER_INTERVAL_S)
         self.setpoints_accepted = 0
         self.setpoints_replaced = 0
         self.failsafe_entries = 0
@@ -202,7 +205,10 @@ class VehicleEndpoint:
         for r in messages:
             mid = r.msg_id
             try:
-                self.ledger.note(r.addr, r.sysid, r.compid, message_kind(r.name, r.msg))
+                kind = message_kind(r.name, r.msg)
+                self.ledger.note(r.addr, r.sysid, r.compid, kind)
+                if is_control(kind):
+                    self.ep.promote(r.addr)  # full-rate telemetry only to peers that act on us
                 if mid in _SETPOINT_IDS:
                     self._setpoint(r, k, finished)
                 elif mid == codec.MSG_COMMAND_LONG or mid == codec.MSG_COMMAND_INT:
@@ -444,7 +450,10 @@ class VehicleEndpoint:
 
     def send_telemetry(self, full: bool) -> None:
         """Send the streams due at the current step (``full``: every enabled stream, as when
-        re-sending while the lockstep waits), all frames of the step in one datagram."""
+        re-sending while the lockstep waits), all frames of the step in one datagram: to the
+        configured destinations and the peers that act on the vehicle every step, to peers that
+        only observe every :attr:`observer_period` steps (one spoofed HEARTBEAT from each of
+        thousands of addresses cannot multiply the vehicle's work)."""
         k = self.snapshot.k
         ep = self.ep
         frames = []
@@ -456,7 +465,7 @@ class VehicleEndpoint:
                     frames.append(ep.pack_hot(mid, self._hot_values(mid)))
                 else:
                     frames.append(ep.pack(self.build(mid)))
-        ep.send_frames(frames)
+        ep.send_frames(frames, everyone=full or k % self.observer_period == 0)
 
     def _hot_values(self, mid: int) -> tuple:
         s = self.snapshot

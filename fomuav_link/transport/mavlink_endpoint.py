@@ -209,6 +209,8 @@ class MavlinkEndpoint:
         self._sock: socket.socket | None = None
         self._peers: dict[Address, float] = {}
         self._dests: tuple[Address, ...] = self.remotes
+        self._full: set[Address] = set()  # peers promoted to every-step telemetry (promote())
+        self._full_dests: tuple[Address, ...] = self.remotes
         self._streams: dict[tuple[int, int, int], int] = {}
         self.seq = 0
         #: reason -> count of dropped datagrams/frames (see the module docstring).
@@ -296,6 +298,7 @@ class MavlinkEndpoint:
         gone = [a for a, seen in self._peers.items() if now - seen > self.peer_timeout]
         for a in gone:
             del self._peers[a]
+            self._full.discard(a)
         if gone:
             self.peers_dropped += len(gone)
             self._rebuild_dests()
@@ -315,6 +318,14 @@ class MavlinkEndpoint:
 
     def _rebuild_dests(self) -> None:
         self._dests = self.remotes + tuple(a for a in self._peers if a not in self.remotes)
+        self._full_dests = self.remotes + tuple(a for a in self._dests if a in self._full and a not in self.remotes)
+
+    def promote(self, addr: Address) -> None:
+        """Give live peer ``addr`` every frame of :meth:`send_frames` (``everyone=False`` too):
+        for a peer that acts on the vehicle (its controller, a client that set a stream rate)."""
+        if addr in self._peers and addr not in self._full:
+            self._full.add(addr)
+            self._rebuild_dests()
 
     # ----------------------------------------------------------------- receiving
 
@@ -450,14 +461,15 @@ class MavlinkEndpoint:
         """Pack and send a hot message (see :data:`~fomuav_link.transport.mavlink_codec.HOT_MESSAGES`)."""
         return self.send_raw(self.pack_hot(msg_id, values), to)
 
-    def send_frames(self, frames: list[bytes], to: Address | None = None) -> None:
+    def send_frames(self, frames: list[bytes], to: Address | None = None, everyone: bool = True) -> None:
         """Send several whole frames as ONE datagram (MAVLink allows back-to-back frames in a UDP
         datagram; pymavlink, MAVSDK and QGroundControl parse them all) to ``to`` or every
-        destination; one tlog record per frame, written in one ``os.write`` after the sends."""
+        destination (``everyone=False``: only the remotes and the promoted peers, see
+        :meth:`promote`); one tlog record per frame, written in one ``os.write`` after the sends."""
         if not frames:
             return
         sock = self._require()
-        dests = (to,) if to is not None else self._dests
+        dests = (to,) if to is not None else (self._dests if everyone else self._full_dests)
         if not dests and not self.log_unsent:
             return
         stamp = self.clock_us()
