@@ -430,6 +430,10 @@ def _run_keyed(
     info["start_s"] = sres.start_s
     from .interference import find_interference
 
+    diverged = _vehicle_divergence(sc, out / "vehicles")
+    if diverged is not None and sres.status != "interrupted":
+        then = f"; then: {sres.message}" if sres.message else ""
+        sres.status, sres.message = "diverged", diverged + then
     interference = find_interference(sc, out / "vehicles", out / "signals")
     info["interference"] = interference.to_dict()
     if interference.interfered and sres.status != "interrupted":
@@ -459,6 +463,17 @@ def _run_keyed(
         first = exc if isinstance(exc, OutputError) else OutputError(exc.filename or out, exc)
         sres.status, sres.message = "io_error", io or str(first)
     return DistributedRun(sres, result, metrics, out, info)
+
+
+def _vehicle_divergence(sc: Scenario, vehicles_dir: Path) -> str | None:
+    """The message of the first vehicle whose emulator ended ``diverged`` (its summary), or None."""
+    for i in sc.follower_ids:
+        p = vehicles_dir / f"vehicle_{i}_summary.json"
+        if p.exists():
+            s = json.loads(p.read_text())
+            if s.get("status") == "diverged":
+                return s.get("message") or f"vehicle {i} diverged"
+    return None
 
 
 def _child_output_failure(sres: SupervisionResult) -> str | None:

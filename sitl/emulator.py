@@ -48,7 +48,7 @@ from .clock import CLOCK_KINDS, Clock, lag_summary, make_clock
 from .ground import Ground
 from .modes import Mode
 from .recorder import Recorder
-from .telemetry import VehicleSnapshot
+from .telemetry import WIRE_RANGE_M, VehicleSnapshot
 from .vehicle import VehicleEndpoint, VehicleParams
 from .vehicle_params import PlantAccess
 
@@ -156,6 +156,7 @@ class Emulator:
         self.dt = sc.clock.dt
         self.lockstep = config.clock == "lockstep"
         self.k = 0
+        self.status, self.status_message = ExitStatus.STOPPED, ""  # as far as known (summaries)
         self._stop = False
         self.vehicles: list[VehicleEndpoint] = []
         self.ground_z = sc.sitl.ground_z if sc.sitl.ground else None
@@ -259,6 +260,7 @@ class Emulator:
             except OutputError as exc:  # every writer stops; the tlogs are cut at a record boundary
                 status, message, error = ExitStatus.IO_ERROR, str(exc), exc
             finally:
+                self.status, self.status_message = status, message
                 try:
                     self.write_outputs()
                 except OutputError as exc:
@@ -294,7 +296,18 @@ class Emulator:
             contact=bool(self.ground.contact[row]),
         )
 
+    def _check_range(self, out) -> None:
+        """NumericalError (the run ends ``diverged``) when a vehicle left what telemetry can carry."""
+        far = np.max(np.abs(out.x), axis=1)
+        if not np.all(far <= WIRE_RANGE_M):  # NaN too
+            row = int(np.argmax(~(far <= WIRE_RANGE_M)))
+            raise NumericalError(
+                f"vehicle {self.vehicles[row].p.vehicle_id} left the range telemetry can carry at step {self.k}: "
+                f"|x| = {far[row]:.4g} m > {WIRE_RANGE_M:g} m"
+            )
+
     def _enter_step(self, out, now: float) -> None:
+        self._check_range(out)
         for row, vehicle in enumerate(self.vehicles):
             vehicle.begin_step(self._snapshot(row, out, self.k, out.u_applied))
         self._last_send = now
@@ -376,6 +389,8 @@ class Emulator:
         link = self.vehicles[row]
         ep = link.ep
         return {
+            "status": self.status.value,
+            "message": self.status_message,
             "vehicle_id": link.p.vehicle_id,
             "system_id": link.p.system_id,
             "port": self.cfg.bind_of(link.p.vehicle_id)[1],

@@ -47,6 +47,7 @@ __all__ = [
     "DEFAULT_INTERVALS_S",
     "EARTH_RADIUS_M",
     "V_ALPHA_NAME",
+    "WIRE_RANGE_M",
     "VehicleSnapshot",
     "Battery",
     "attitude_from_force",
@@ -58,6 +59,10 @@ CUSTOM_MODE_OFFBOARD = Mode.OFFBOARD.custom_mode
 CUSTOM_MODE_FAILSAFE = Mode.HOLD.custom_mode  # the offboard-loss failsafe holds position in HOLD
 V_ALPHA_NAME = b"v_alpha"
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius, for the flat-earth GLOBAL_POSITION_INT
+#: the largest |x| (m, any axis) the telemetry can carry: GLOBAL_POSITION_INT's altitude is int32
+#: millimetres (+-2147 km); a vehicle beyond it has diverged (the emulator ends the run so)
+WIRE_RANGE_M = 2_000_000.0
+_INT32 = (-(2**31), 2**31 - 1)
 
 MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_GLOBAL_POSITION_INT = 0, 1, 33
 MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE = 242, 245
@@ -186,7 +191,9 @@ def local_from_global(lat: float, lon: float, home: tuple[float, float, float]) 
 
 def global_position(x_neu, v_neu, home: tuple[float, float, float]) -> tuple[int, int, int, int, int, int, int]:
     """GLOBAL_POSITION_INT (lat degE7, lon degE7, alt mm AMSL, relative_alt mm, vx, vy, vz cm/s
-    NED) for a local position ``x_neu`` (m) around ``home`` = (lat deg, lon deg, alt m), flat earth."""
+    NED) for a local position ``x_neu`` (m) around ``home`` = (lat deg, lon deg, alt m), flat earth;
+    every field clamped to its wire range (latitude to the poles, longitude wrapped, int32 mm,
+    int16 cm/s)."""
     lat0, lon0, alt0 = home
     lat = lat0 + math.degrees(float(x_neu[0]) / EARTH_RADIUS_M)
     lon = lon0 + math.degrees(float(x_neu[1]) / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
@@ -195,11 +202,16 @@ def global_position(x_neu, v_neu, home: tuple[float, float, float]) -> tuple[int
     def cms(c: float) -> int:
         return int(max(-32767, min(32767, round(c * 100.0))))
 
+    def mm(m: float) -> int:
+        return int(max(_INT32[0], min(_INT32[1], round(m * 1000.0))))
+
+    lat = max(-90.0, min(90.0, lat))  # every field inside its wire range, whatever the state
+    lon = (lon + 180.0) % 360.0 - 180.0
     return (
         int(round(lat * 1e7)),
         int(round(lon * 1e7)),
-        int(round((alt0 + up) * 1000.0)),
-        int(round(up * 1000.0)),
+        mm(alt0 + up),
+        mm(up),
         cms(float(v_neu[0])),
         cms(float(v_neu[1])),
         cms(-float(v_neu[2])),

@@ -29,6 +29,8 @@ else is dropped and counted in ``rejected`` under one of :data:`REJECT_REASONS`:
     malformed           bytes that are not a MAVLink frame (or a payload pymavlink cannot unpack)
     truncated           a frame shorter than its header says
     incompatible_flags  MAVLink 2 incompat flags we do not know
+    empty_payload       a frame with no payload (MAVLink 2 keeps at least one byte, no MAVLink 1
+                        message is empty; mavutil loses its place in a tlog that holds one)
     unknown_message     a message id not in the dialect
     bad_crc             checksum mismatch
     unsigned            an unsigned frame while signing is on
@@ -84,6 +86,7 @@ REJECT_REASONS = (
     codec.REASON_MALFORMED,
     codec.REASON_TRUNCATED,
     codec.REASON_INCOMPATIBLE,
+    "empty_payload",
     "unknown_message",
     "bad_crc",
     "unsigned",
@@ -384,6 +387,9 @@ class MavlinkEndpoint:
         return out
 
     def _accept(self, frame: codec.Frame, addr: Address, logged: list[bytes]) -> Received | None:
+        if not frame.payload:  # MAVLink 2 keeps at least one byte; no MAVLink 1 message is empty
+            self.rejected["empty_payload"] += 1
+            return None
         crc_extra = _CRC_EXTRA.get(frame.msg_id)
         if crc_extra is None:
             self.rejected["unknown_message"] += 1
