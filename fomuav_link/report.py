@@ -76,6 +76,11 @@ RUN_FILES: tuple[tuple[str, str, str], ...] = (
         "run",
         "vehicle i's counters: steps, frames in/out, setpoints accepted, failsafe, refused messages by reason, tlog records",
     ),
+    (
+        "vehicles/.vehicle_<i>_signing.json",
+        "run",
+        "the last signing timestamp of each MAVLink stream of vehicle i (a restarted vehicle refuses replays)",
+    ),
     ("signals/controller_<i>.npz", "run", "controller i's signals at every step (s, e, ev, m_hat, NN, u_c)"),
     ("signals/leader_<k>.npz", "run", "leader k's published states (k, x, v_alpha)"),
     ("logs/<name>.log", "run", "each process's stdout and stderr (vehicles, vehicle_<i>, controller_<i>, leader_<k>)"),

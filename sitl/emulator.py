@@ -190,6 +190,7 @@ class Emulator:
                 remotes=config.remotes_of(vid),
                 peer_timeout=sc.sitl.peer_timeout,
                 max_peers=sc.sitl.max_peers,
+                signing_state=Path(config.log_dir) / f".vehicle_{vid}_signing.json",
                 signing_key=config.signing_key,
                 tlog=TlogWriter(Path(config.log_dir) / f"vehicle_{vid}.tlog"),
                 clock_us=self._clock_us,

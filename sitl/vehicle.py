@@ -561,6 +561,7 @@ class VehicleEndpoint:
         if now - self._last_expiry_wall >= 1.0:
             self._last_expiry_wall = now
             self.ep.expire_peers(now)
+            self.ep.save_signing_state()  # a restart must not reopen the replay window
         self.flush_params()
         self.mission.housekeeping(now)
         total = sum(self.ep.rejected.values())

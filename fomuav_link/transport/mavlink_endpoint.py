@@ -41,6 +41,12 @@ else is dropped and counted in ``rejected`` under one of :data:`REJECT_REASONS`:
                         clock: refused *without* advancing the stream, so a key holder whose clock
                         is ahead cannot lock the real stream out
 
+With ``signing_state`` (a file; the emulator keeps one per vehicle in its log directory) the
+last timestamp of every signed stream is saved (:meth:`MavlinkEndpoint.save_signing_state`, at
+most once a second, and at close) and loaded at open: a restarted vehicle refuses frames
+captured before the restart (their stamps are not newer than their stream's), instead of
+accepting anything up to 60 s old on a "new" stream.
+
 Valid frames (CRC good) refused by signing are also counted per sender in ``refused_from``
 (``(address, message kind, reason) -> count``, kinds of :mod:`.message_kinds`, at most :data:`MAX_TRACKED` keys; the rest in
 ``refused_untracked``), so that a run can name who tried what.
@@ -57,6 +63,8 @@ vehicle a controller talks to), or only to ``to=`` when given.
 from __future__ import annotations
 
 import hashlib
+import json
+import os
 import select
 import socket
 import struct
@@ -64,12 +72,14 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from ..errors import ConfigError, TransportError
 from . import mavlink_codec as codec
 from .message_kinds import frame_kind
+from .safe_io import write_text
 from .tlog import TlogWriter
 
 __all__ = [
@@ -179,6 +189,7 @@ class MavlinkEndpoint:
         rcvbuf: int = 1 << 21,
         log_unsent: bool = False,
         max_peers: int = 16,
+        signing_state: str | os.PathLike | None = None,
     ):
         if not 1 <= system_id <= 255:
             raise ConfigError(f"system_id must be 1..255, got {system_id}")
@@ -191,6 +202,8 @@ class MavlinkEndpoint:
         if max_peers < 1:
             raise ConfigError(f"max_peers must be >= 1, got {max_peers}")
         self.max_peers = int(max_peers)
+        self.signing_state = Path(signing_state) if signing_state is not None and signing_key is not None else None
+        self._saved_streams: dict[tuple[int, int, int], int] = {}
         self.system_id = system_id
         self.component_id = component_id
         self.bind_address = bind
@@ -251,14 +264,37 @@ class MavlinkEndpoint:
         sock.setblocking(False)
         self._sock = sock
         if self.signing_key is not None:
-            self.mav.signing.timestamp = signing_timestamp_now()
+            self.mav.signing.timestamp = max(signing_timestamp_now(), self._load_signing_state() + 1)
         if self.tlog is not None:
             self.tlog.open()
         return self
 
+    def _load_signing_state(self) -> int:
+        """Streams' last timestamps from ``signing_state`` (if it exists); our last outgoing one."""
+        if self.signing_state is None or not self.signing_state.exists():
+            return 0
+        try:
+            data = json.loads(self.signing_state.read_text())
+            self._streams = {(int(a), int(b), int(c)): int(ts) for a, b, c, ts in data["streams"]}
+            out = int(data["outgoing"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise TransportError(f"signing state {self.signing_state} unreadable: {exc}") from None
+        self._saved_streams = dict(self._streams)
+        return out
+
+    def save_signing_state(self) -> None:
+        """Write the streams' last timestamps to ``signing_state`` if they changed (OutputError
+        naming the file when it cannot be written)."""
+        if self.signing_state is None or self._streams == self._saved_streams:
+            return
+        rows = [[*key, ts] for key, ts in sorted(self._streams.items())]
+        write_text(self.signing_state, json.dumps({"streams": rows, "outgoing": self.mav.signing.timestamp}) + "\n")
+        self._saved_streams = dict(self._streams)
+
     def close(self) -> None:
-        """Close the socket and the tlog (idempotent)."""
+        """Close the socket and the tlog (idempotent); save the signing state."""
         if self._sock is not None:
+            self.save_signing_state()
             self._sock.close()
             self._sock = None
         if self.tlog is not None:

@@ -105,3 +105,20 @@ def test_key_file_is_private_and_read_back(tmp_path):
         read_key_file(tmp_path / "bad")
     with pytest.raises(ConfigError, match=r"sitl\.signing_key: must be 32 bytes"):
         parse_key_hex("00ff", "sitl.signing_key")
+
+
+def test_a_restarted_endpoint_does_not_reopen_the_replay_window(tmp_path):
+    state = tmp_path / ".vehicle_0_signing.json"
+    now = signing_timestamp_now()
+    captured = [_signed(255, now + i) for i in range(5)]
+    with MavlinkEndpoint(1, signing_key=KEY, signing_state=state) as ep:
+        for frame in captured:
+            assert len(ep.feed(frame, ("127.0.0.1", 9))) == 1
+    assert state.exists()  # saved at close
+    with MavlinkEndpoint(1, signing_key=KEY, signing_state=state) as restarted:
+        for frame in captured:  # an attacker replays what it captured before the restart
+            assert restarted.feed(frame, ("127.0.0.1", 9)) == []
+        assert restarted.rejected["replayed"] == 5
+        assert len(restarted.feed(_signed(255, now + 5), ("127.0.0.1", 9))) == 1  # the live stream goes on
+    with MavlinkEndpoint(1, signing_key=KEY) as forgetful:  # what persistence prevents
+        assert len(forgetful.feed(captured[0], ("127.0.0.1", 9))) == 1
