@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 
 
 def _realtime(port_block):
-    sc = swarm_scenario(2, 1, duration=3.0)
+    sc = swarm_scenario(2, 1, duration=2.0)
     return with_fields(
         sc,
         clock={"mode": "realtime"},

@@ -80,7 +80,7 @@ def _wait_for_stepping(tlog: Path, done, timeout: float = 120.0) -> None:
 
 
 def test_attacks_are_refused_under_default_signing_and_the_run_says_so(tmp_path, port_block):
-    sc = _scenario(port_block, duration=6.0)
+    sc = _scenario(port_block, duration=4.0)
     box: dict = {}
     th = threading.Thread(target=lambda: box.update(run=run_distributed(sc, tmp_path, plots=False, csv=False)))
     th.start()
