@@ -145,3 +145,20 @@ def test_insecure_run_with_a_spoofed_disarm_ends_interfered_naming_the_peer(tmp_
     assert seen and seen[0]["vehicle"] == 1
     summary = json.loads((out / "vehicles" / "vehicle_1_summary.json").read_text())
     assert summary["signing"] is False and summary["commands"]["arm_disarm"] == 2
+
+
+def test_a_vehicle_beyond_the_wire_range_ends_the_run_diverged(tmp_path, port_block):
+    from fomuav_link.sitl.telemetry import WIRE_RANGE_M
+
+    from fomuav_link.scenario import parse_scenario, scenario_to_dict
+
+    d = scenario_to_dict(_scenario(port_block, duration=2.0))
+    d["followers"][1]["x0"] = [WIRE_RANGE_M - 50.0, 0.0, 1.0]  # 50 m inside, flying north fast
+    d["followers"][1]["v0"] = [1e4, 0.0, 0.0]
+    d["sitl"]["ground"] = False
+    d["sitl"]["lockstep_timeout"] = 1.0  # the launcher's grace after the loss: quick
+    run = run_distributed(parse_scenario(d), tmp_path, plots=False, csv=False)
+    s = run.supervision
+    assert s.status == "diverged", s.message
+    assert s.message.startswith("vehicle 1 left the range telemetry can carry at step"), s.message
+    assert json.loads((tmp_path / "processes.json").read_text())["status"] == "diverged"
