@@ -414,4 +414,6 @@ class Follower:
 
     def _write(self, uav: int, rec: dict[str, np.ndarray], stats: FollowerStats) -> Path:
         stats_json = np.array(json.dumps(asdict(stats)))
-        return atomic_write(self.out_dir / f"controller_{uav}.npz", lambda fh: np.savez(fh, **rec, stats_json=stats_json))
+        return atomic_write(
+            self.out_dir / f"controller_{uav}.npz", lambda fh: np.savez(fh, **rec, stats_json=stats_json)
+        )
