@@ -546,8 +546,6 @@ class RunSpec:
             f"{path}.followers_per_process",
             f"must be an integer >= 1, got {k!r}",
         )
-
-    def _check(self, path: str) -> None:
         _require(
             0 < self.start_timeout <= 3600,
             f"{path}.start_timeout",
