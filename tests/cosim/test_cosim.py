@@ -334,6 +334,7 @@ def test_continue_policy_runs_on_after_a_loss_with_the_neighbour_held(tmp_path, 
     assert stats["vehicles"][2]["failsafe_steps"] > 0 and stats["vehicles"][0]["failsafe_steps"] == 0
 
 
+@pytest.mark.slow
 def test_integer_order_alpha_1_runs_distributed_bit_identical_to_the_simulator(tmp_path, port_block):
     sc = apply_overrides(swarm_scenario(2, 1, duration=0.5), switching="boundary")
     sc = _isolate(with_fields(sc, model={"alpha": 1.0}), port_block)

@@ -35,6 +35,7 @@ def test_ftag_beats_baseline(runs, name):
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
+@pytest.mark.slow
 def test_ftag_keeps_every_applied_input_within_its_bounds(runs, name):
     r = runs(name, "ftag")
     sat = r.scenario.vehicle.saturation

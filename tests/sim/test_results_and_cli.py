@@ -244,6 +244,7 @@ def test_fomuav_sim_end_to_end_writes_the_run_directory(tmp_path):
     assert "convergence never (no convergence: " in proc.stdout
 
 
+@pytest.mark.slow
 def test_fomuav_sim_rejects_a_bad_scenario_with_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\n[clock]\ndt = -1.0\n')

@@ -118,6 +118,7 @@ def test_lockstep_needs_whole_milliseconds(tmp_path, capsys):
     assert "whole number of milliseconds" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_silent_peer_is_dropped(tmp_path, vehicles):
     from fomuav_link.scenario import dump_scenario_toml
 

@@ -38,6 +38,7 @@ def _step(c: Client, k: int):
     c.send(c.mav.set_position_target_local_ned_encode(10 * k, 1, 1, 1, 512 | 3583, *[0.0] * 6, 0.0, 0.0, -20.0, 0, 0))
 
 
+@pytest.mark.slow
 def test_parameter_protocol_and_a_live_payload_change(scenario_file, vehicles):
     proc, base, logs = vehicles.start("0", "--scenario", str(scenario_file), "--steps", "12")
     with Client(base) as c:

@@ -9,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from fomuav_link.sitl.telemetry import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
 from mavclient import Client, stop
 from pymavlink.dialects.v20 import common as mavlink2
@@ -63,6 +64,7 @@ def test_signing_refuses_unsigned_and_forged_accepts_signed(vehicles):
     assert s["steps_done"] == 10 and s["setpoints_accepted"] == 10 and s["commands"]["arm_disarm"] == 1
 
 
+@pytest.mark.slow
 def test_failsafe_within_timeout_and_resume(vehicles, tmp_path):
     d = scenario_to_dict(load_scenario("example2"))
     d["sitl"]["lockstep_timeout"] = 0.5  # wall-clock failsafe of lockstep (default 5 s); dt 10 ms
