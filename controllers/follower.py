@@ -30,6 +30,7 @@ step's telemetry was read (s since the Unix epoch), counters in ``stats_json``; 
 
 from __future__ import annotations
 
+import gc
 import json
 import resource
 import sys
@@ -291,6 +292,7 @@ class Follower:
             for m in members:
                 m.link.arm(self.start_timeout)
             self._log("armed, running")
+            gc.freeze()  # start-up objects out of the collector's sight: no long collections mid-run
             cpu0, cs0 = time.process_time(), _context_switches()
             for m in members:
                 m.stats.cpu_start_s = cpu0 / len(members)

@@ -14,6 +14,7 @@ each step's state goes out as its telemetry and into its ``vehicle_<id>.tlog``.
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +94,7 @@ class LeaderProcess:
                     )
                 time.sleep(0.01)
             st.status = "running"
+            gc.freeze()  # start-up objects out of the collector's sight: no long collections mid-run
             t0 = time.monotonic()
             for k in range(steps + 1):
                 if realtime:

@@ -34,6 +34,7 @@ from fomuav_link.timebase import step_of_time_boot_ms, time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
+from fomuav_link.transport.px4_modes import CUSTOM_MODE_FAILSAFE
 
 __all__ = [
     "SIGNALS_EVERY",
@@ -213,8 +214,6 @@ class VehicleClient:
     def _watch(self, hb) -> None:
         """A HEARTBEAT of our armed vehicle: a disarm or a mode change we did not ask for is noted
         (a disarm ends this controller's run: :meth:`wait_state` raises ProtocolError)."""
-        from fomuav_link.sitl.telemetry import CUSTOM_MODE_FAILSAFE
-
         if not hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED and self._disarmed is None:
             self._disarmed = f"vehicle {self.uav} disarmed at step {self.k}, not by its controller (HEARTBEAT)"
             self._unexpected(self._disarmed)

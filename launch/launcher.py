@@ -114,7 +114,9 @@ class ProcessSpec:
     processes without zenoh, such as the vehicle emulator); ``prefix`` prepended to ``argv``
     (e.g. ``("ip", "netns", "exec", "ns1")``); ``finishes``: it exits by itself, with status 0,
     at the end of a run (controllers, leaders), otherwise the launcher stops it once the others
-    are done (vehicles).
+    are done (vehicles); ``batch``: may run under SCHED_BATCH (the supervisor's ``sched_batch``);
+    False for the process that keeps a realtime clock, which must preempt the others when its
+    step falls due.
     """
 
     name: str
@@ -123,6 +125,7 @@ class ProcessSpec:
     uavs: tuple[int, ...] = ()
     prefix: tuple[str, ...] = ()
     finishes: bool = True
+    batch: bool = True
 
 
 @dataclass
@@ -288,7 +291,7 @@ class Supervisor:
                 env=self.env,
             )
             self._procs.append(proc)
-            if self.sched_batch:
+            if self.sched_batch and spec.batch:
                 _batch_schedule(proc.pid)
             self._outcomes.append(ProcessOutcome(spec.name, proc.pid, str(spec.log)))
             for u in spec.uavs:

@@ -241,7 +241,13 @@ def build_plan(
             name, who, log = f"vehicles {tag}", ("--ids", ",".join(str(i) for i in group)), f"vehicles_{tag}.log"
         specs.append(
             ProcessSpec(
-                name, tuple(fomuav_argv("sitl", *who, *sitl_common)), ldir / log, (), wrap(name), finishes=False
+                name,
+                tuple(fomuav_argv("sitl", *who, *sitl_common)),
+                ldir / log,
+                (),
+                wrap(name),
+                finishes=False,
+                batch=sc.clock.mode == "lockstep",  # in real time the emulator is the clock
             )
         )
     zen = ("--lease-ms", str(opt.lease_ms)) + (("--zenoh-config", opt.zenoh_config) if opt.zenoh_config else ())

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .modes import mode_from_set_mode
+from fomuav_link.transport.px4_modes import mode_from_set_mode
+
 from .telemetry import local_from_global
 
 __all__ = ["CommandResult", "execute", "COMMAND_NAMES"]
@@ -140,6 +141,6 @@ def execute(vehicle, r) -> CommandResult:
 
 
 def _mode(name: str):
-    from .modes import MODE_BY_NAME
+    from fomuav_link.transport.px4_modes import MODE_BY_NAME
 
     return MODE_BY_NAME[name]

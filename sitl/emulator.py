@@ -8,7 +8,8 @@ process; each vehicle has its own MAVLink endpoint (:class:`.vehicle.VehicleEndp
 At ``k = steps`` the vehicles stop stepping and keep answering (``steps = 0``: no end, a
 standalone vehicle lives until SIGINT/SIGTERM). With ``start = "armed"`` time does not advance
 before every vehicle of the process has been armed once (co-simulation: the vehicles boot in
-OFFBOARD and wait for their controllers); with ``start = "boot"`` it runs from boot (PX4 SITL:
+OFFBOARD and wait for their controllers; in real time also until each has its first setpoint,
+or the setpoint timeout has passed); with ``start = "boot"`` it runs from boot (PX4 SITL:
 the vehicles boot in HOLD and rest on the ground). A disarmed vehicle is stepped with zero
 thrust.
 
@@ -25,6 +26,7 @@ simulated time), and at the end or on SIGINT/SIGTERM ``vehicle_<i>.npz`` and
 from __future__ import annotations
 
 import enum
+import gc
 import math
 import select
 import signal
@@ -42,11 +44,11 @@ from fomuav_link.model.plant import Plant
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import lockstep_dt_problem
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
+from fomuav_link.transport.px4_modes import Mode
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
 from .clock import CLOCK_KINDS, Clock, lag_summary, make_clock
 from .ground import Ground
-from .modes import Mode
 from .recorder import Recorder
 from .telemetry import WIRE_RANGE_M, VehicleSnapshot
 from .vehicle import VehicleEndpoint, VehicleParams
@@ -158,6 +160,7 @@ class Emulator:
         self.k = 0
         self.status, self.status_message = ExitStatus.STOPPED, ""  # as far as known (summaries)
         self._stop = False
+        self._all_armed_at: float | None = None  # wall time at which every vehicle was armed
         self.vehicles: list[VehicleEndpoint] = []
         self.ground_z = sc.sitl.ground_z if sc.sitl.ground else None
         if self.ground_z is not None and not hasattr(plant, "restart"):
@@ -326,6 +329,7 @@ class Emulator:
         next_housekeeping = now
         resend = self.cfg.resend_interval
         steps = self._steps
+        gc.freeze()  # start-up objects out of the collector's sight: no long collections mid-run
         if self.cfg.start == "boot":
             started = True
             clock.start(now)
@@ -350,7 +354,7 @@ class Emulator:
                 for vehicle in vehicles:
                     vehicle.housekeeping(now)
                 next_housekeeping = now + 0.25
-            if not started and all(v.armed for v in vehicles) and vehicles:
+            if not started and self._may_start(now):
                 started = True
                 clock.start(now)
                 for vehicle in vehicles:
@@ -367,6 +371,22 @@ class Emulator:
                 for vehicle in vehicles:
                     vehicle.send_telemetry(full=True)
                 self._last_send = now
+
+    def _may_start(self, now: float) -> bool:
+        """``start = "armed"``: whether time may begin. Lockstep: once every vehicle has been
+        armed (the barrier then waits for each step's setpoints). Real time: once every vehicle is
+        armed and has its first setpoint, so that the controllers' start-up (first samples from
+        their neighbours, first calls) is not charged to the first steps as misses; after the
+        setpoint timeout without one, time begins anyway (that vehicle will go to failsafe)."""
+        vehicles = self.vehicles
+        if not vehicles or not all(v.armed for v in vehicles):
+            return False
+        if self.clock.lockstep:
+            return True
+        if self._all_armed_at is None:
+            self._all_armed_at = now
+        waited = now - self._all_armed_at
+        return all(v.latest is not None for v in vehicles) or waited >= min(self.clock.timeouts)
 
     def _step(self):
         k = self.k

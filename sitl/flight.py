@@ -38,8 +38,7 @@ import numpy as np
 
 from fomuav_link.control.autopilot import Autopilot, TrackingSetpoint
 from fomuav_link.scenario import AutopilotSpec
-
-from .modes import Mode
+from fomuav_link.transport.px4_modes import Mode
 
 __all__ = ["FlightConfig", "Flight", "LANDED_ON_GROUND", "LANDED_IN_AIR", "LANDED_TAKEOFF", "LANDED_LANDING"]
 

@@ -18,9 +18,9 @@ import numpy as np
 from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
+from fomuav_link.transport.px4_modes import Mode
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
-from .modes import Mode
 from .telemetry import VehicleSnapshot
 from .vehicle import VehicleEndpoint, VehicleParams
 

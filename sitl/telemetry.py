@@ -38,8 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fomuav_link.transport import mavlink_codec as codec
-
-from .modes import Mode
+from fomuav_link.transport.px4_modes import CUSTOM_MODE_FAILSAFE, CUSTOM_MODE_OFFBOARD
 
 __all__ = [
     "CUSTOM_MODE_OFFBOARD",
@@ -55,8 +54,6 @@ __all__ = [
     "local_from_global",
 ]
 
-CUSTOM_MODE_OFFBOARD = Mode.OFFBOARD.custom_mode
-CUSTOM_MODE_FAILSAFE = Mode.HOLD.custom_mode  # the offboard-loss failsafe holds position in HOLD
 V_ALPHA_NAME = b"v_alpha"
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84 equatorial radius, for the flat-earth GLOBAL_POSITION_INT
 #: the largest |x| (m, any axis) the telemetry can carry: GLOBAL_POSITION_INT's altitude is int32

@@ -41,12 +41,12 @@ from fomuav_link.timebase import time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
 from fomuav_link.transport.message_kinds import is_control, message_kind
+from fomuav_link.transport.px4_modes import Mode, heartbeat_fields
 
 from . import telemetry as tm
 from .commands import COMMAND_NAMES, execute
 from .flight import Flight, FlightConfig
 from .mission import MissionServer
-from .modes import Mode, heartbeat_fields
 from .params import ParamTable
 from .peers import PeerLedger
 from .setpoints import SetpointDecoder
@@ -288,7 +288,7 @@ class VehicleEndpoint:
             self.ep.reject("wrong_target")
             return
         main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
-        from .modes import mode_from_set_mode
+        from fomuav_link.transport.px4_modes import mode_from_set_mode
 
         mode = mode_from_set_mode(int(m.base_mode), float(main), float(sub))
         ok = mode is not None and self.flight.set_mode(mode)[0]

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -59,3 +61,19 @@ def test_first_files_to_open_exist():
         if not any(c.exists() for c in candidates):
             missing.append(p)
     assert not missing, missing
+
+
+def test_a_controller_process_never_loads_the_vehicle_package():
+    """The controllers read PX4 modes from transport.px4_modes: importing fomuav_link.sitl (the
+    whole vehicle, ~0.1-0.2 s of CPU) at a controller's first HEARTBEAT stalled ten processes at
+    once, one second into every run (5 % of a 10 s realtime run's steps missed)."""
+    code = (
+        "import sys, types, fomuav_link.controllers.follower_cli;"
+        "from fomuav_link.controllers.vehicle_client import VehicleClient;"
+        "c = VehicleClient.__new__(VehicleClient);"
+        "c._disarmed, c._mode, c.uav, c.k, c.stats = None, None, 3, 0, types.SimpleNamespace(unexpected=[]);"
+        "[c._watch(types.SimpleNamespace(base_mode=129, custom_mode=m)) for m in (393216, 50593792)];"  # a HEARTBEAT
+        "print(sorted(m for m in sys.modules if m.startswith('fomuav_link.sitl')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

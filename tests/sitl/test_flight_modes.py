@@ -9,11 +9,11 @@ import math
 import numpy as np
 from fomuav_link.sitl.flight import LANDED_IN_AIR, LANDED_ON_GROUND, Flight, FlightConfig
 from fomuav_link.sitl.ground import Ground
-from fomuav_link.sitl.modes import Mode
 
 from fomuav_link.control.autopilot import Autopilot, AutopilotLimits
 from fomuav_link.model.plant import FractionalPlant
 from fomuav_link.scenario import ControllerSpec, load_scenario
+from fomuav_link.transport.px4_modes import Mode
 
 
 class Vehicle:

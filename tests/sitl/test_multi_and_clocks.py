@@ -95,6 +95,49 @@ def test_realtime_clock_runs_at_the_wall_rate(scenario_file, vehicles):
     assert not d["failsafe"].any() and np.all(d["u_c"][1:, 2] == 20.0)
 
 
+def _armed_realtime(vehicles, scenario_file, steps: int):
+    """A realtime vehicle, its connected client (armed) and the wall time of arming."""
+    proc, base, logs = vehicles.start(
+        "0", "--scenario", str(scenario_file), "--clock", "realtime", "--steps", str(steps)
+    )
+    c = Client(base)
+    c.target = 1
+    c.connect()
+    c.arm(1)
+    return proc, logs, c, time.monotonic()
+
+
+def test_realtime_time_begins_with_the_first_setpoints(scenario_file, vehicles):
+    """Real time: an armed vehicle holds step 0 until its first setpoint (the controllers'
+    start-up is not charged to the first steps), then runs at the wall rate."""
+    proc, logs, c, t_arm = _armed_realtime(vehicles, scenario_file, 30)
+    with c:
+        while time.monotonic() - t_arm < 0.3:  # 30 steps of wall time, well inside the 0.5 s timeout
+            c.poll(0.05)
+        stamps = {m.time_boot_ms for m in c.received if m.get_type() == "LOCAL_POSITION_NED"}
+        assert stamps == {0}, f"time moved before the first setpoint: {sorted(stamps)[:5]}"
+        c.send(_sp(c, 0, (0.0, 0.0, -20.0)))
+        c.wait_for("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= 100, timeout=3.0)
+    rc, err = stop(proc)
+    assert rc == 0, err
+    d = np.load(logs / "vehicle_0.npz")
+    assert d["u_c"][0, 2] == 20.0 and not d["failsafe"][:10].any()
+
+
+def test_realtime_time_begins_after_the_setpoint_timeout_without_setpoints(scenario_file, vehicles):
+    proc, logs, c, t_arm = _armed_realtime(vehicles, scenario_file, 80)
+    with c:
+        m = c.wait_for("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= 100, timeout=5.0)
+        waited = time.monotonic() - t_arm
+        c.wait_for("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= 800, timeout=5.0)
+    rc, err = stop(proc)
+    assert rc == 0, err
+    # 0.5 s of setpoint timeout before time begins, then 0.1 s of steps; never stuck at step 0
+    assert m.time_boot_ms >= 100 and 0.5 <= waited, f"time began {waited:.2f} s after arming"
+    fs = np.load(logs / "vehicle_0.npz")["failsafe"]
+    assert not fs[:40].any() and fs[60:].all()  # the vehicle's own timeout counts from the start
+
+
 @pytest.mark.parametrize(
     "argv, needle",
     [

@@ -35,6 +35,8 @@ __all__ = [
     "mode_from_custom",
     "mode_from_set_mode",
     "MODE_BY_NAME",
+    "CUSTOM_MODE_OFFBOARD",
+    "CUSTOM_MODE_FAILSAFE",
 ]
 
 MAV_TYPE_QUADROTOR = 2
@@ -113,3 +115,7 @@ def mode_from_set_mode(base_mode: int, main: float, sub: float) -> Mode | None:
     if base_mode & _MANUAL and base_mode & _GUIDED:
         return Mode.POSCTL
     return None
+
+
+CUSTOM_MODE_OFFBOARD = Mode.OFFBOARD.custom_mode
+CUSTOM_MODE_FAILSAFE = Mode.HOLD.custom_mode  # the offboard-loss failsafe holds position in HOLD
