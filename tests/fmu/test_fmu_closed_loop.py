@@ -33,16 +33,24 @@ def test_example2_closed_loop_20s_with_boundary_layer_is_bit_identical(fractiona
     assert np.max(np.abs(got.x[-1] - got.x[0])) > 0.1  # the swarm moved: not a trivial run
 
 
-def test_example2_closed_loop_at_alpha_1_is_bit_identical(fractional_fmu):
-    """The integer order through the same closed loop: the FMU (C, order 1 = trapezoid) and the
-    Python plant agree to the bit, as at alpha = 0.9."""
+@pytest.mark.parametrize(
+    "alpha, memory, duration",
+    [(0.3, "soe", 3.0), (0.5, "soe", 3.0), (0.7, "soe", 3.0), (0.5, "full", 0.5), (1.0, "soe", 3.0)],
+)
+def test_example2_closed_loop_at_other_orders_is_bit_identical(fractional_fmu, alpha, memory, duration):
+    """Other orders (and full memory) through the same closed loop: the FMU's C and the Python
+    plant (the same C kernel, fractional/csrc) agree to the bit, as at alpha = 0.9; at 1 the
+    integer order (trapezoid)."""
     from fomuav_link.launch.swarm import with_fields
 
     sc = with_fields(
-        apply_overrides(load_scenario("example2"), duration=3.0, switching="boundary"), model={"alpha": 1.0}
+        apply_overrides(load_scenario("example2"), duration=duration, switching="boundary", memory=memory),
+        model={"alpha": alpha},
     )
+    assert sc.numerics.memory == memory and sc.model.alpha == alpha
     ref = simulate(sc)
     with FMUPlant(fractional_fmu, sc) as plant:
         got = simulate(sc, plant=plant)
     assert ref.status == got.status and got.steps == sc.clock.steps
     assert np.array_equal(ref.x, got.x) and np.array_equal(ref.v, got.v)
+    assert ref.status.value == "completed" and np.max(np.abs(got.x[-1] - got.x[0])) > 0.5  # a real flight
