@@ -12,7 +12,8 @@ Per control step ``k`` (``t_k = k dt``), lockstep clock::
     e, ev     network.containment_errors with the controller's leader sign
     u_c       make_controller(scenario, n=1).step(k, e, ev, x, v)
     send      the setpoint of step k (scenario.controller.setpoint kind) + the step's signals
-              (every SIGNALS_EVERY-th step, in the same datagram)
+              (every SIGNALS_EVERY-th step, staggered by UAV: vehicle_client.due; in the same
+              datagram)
 
 At ``k = steps`` it reads the last telemetry, publishes it and computes ``e, ev`` (no control),
 as the in-process simulator records them. This is, operation for operation, what
@@ -49,7 +50,7 @@ from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox
 from fomuav_link.transport.safe_io import atomic_write
 
 from .process import StopRequested, outgoing_delays, receivers_of
-from .vehicle_client import SIGNALS_EVERY, VehicleAccess
+from .vehicle_client import SIGNALS_EVERY, VehicleAccess, due
 
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
@@ -353,7 +354,7 @@ class Follower:
                     u = out.u_c[i]
                     if not np.all(np.isfinite(u)):
                         raise NumericalError(f"follower {m.uav}: commanded force became non-finite at step {k}")
-                    if self.signals_every and k % self.signals_every == 0:
+                    if due(k, m.uav, self.signals_every):
                         m.link.send_step(
                             k,
                             u,

@@ -155,6 +155,10 @@ class VehicleEndpoint:
         self.periods = {mid: self._period(s) for mid, s in tm.DEFAULT_INTERVALS_S.items()}
         #: steps between the telemetry datagrams of peers that only observe (10 Hz)
         self.observer_period = self._period(OBSERVER_INTERVAL_S)
+        # periodic streams (and the observers' datagrams) of vehicle i fall due at k = -i mod
+        # period: one emulator's vehicles do not all pack their 1 Hz and 10 Hz messages in the same
+        # step (a burst that made the next realtime step late); vehicle 0 keeps k = 0, period, ...
+        self._phase = params.vehicle_id
         self.setpoints_accepted = 0
         self.setpoints_replaced = 0
         self.failsafe_entries = 0
@@ -458,14 +462,14 @@ class VehicleEndpoint:
         ep = self.ep
         frames = []
         for mid, period in self.periods.items():
-            if period and (full or k % period == 0):
+            if period and (full or (k + self._phase) % period == 0):
                 if mid == tm.MSG_HEARTBEAT:
                     self._last_heartbeat_wall = time.monotonic()
                 if mid in codec.HOT_MESSAGES:
                     frames.append(ep.pack_hot(mid, self._hot_values(mid)))
                 else:
                     frames.append(ep.pack(self.build(mid)))
-        ep.send_frames(frames, everyone=full or k % self.observer_period == 0)
+        ep.send_frames(frames, everyone=full or (k + self._phase) % self.observer_period == 0)
 
     def _hot_values(self, mid: int) -> tuple:
         s = self.snapshot

@@ -99,8 +99,8 @@ def test_fomuav_run_cli_matches_sim_and_writes_the_run_directory(tmp_path, port_
             s_seen[m.time_usec // 10_000] = (m.x, m.y, m.z)
         elif m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "m_hat":
             m_seen[m.time_boot_ms // 10] = m.value
-    # (every SIGNALS_EVERY-th step by default; every step in controller_<i>.npz)
-    ks = list(range(0, 50, SIGNALS_EVERY))
+    # (every SIGNALS_EVERY-th step by default, from step 3 for UAV 3; every step in controller_<i>.npz)
+    ks = list(range(3, 50, SIGNALS_EVERY))
     assert SIGNALS_EVERY > 1 and sorted(s_seen) == ks and sorted(m_seen) == ks
     assert np.array_equal(np.array([s_seen[k] for k in ks]), ctl["s"][ks].astype(np.float32))
     assert np.array_equal(np.array([m_seen[k] for k in ks]), ctl["m_hat"][ks].astype(np.float32))

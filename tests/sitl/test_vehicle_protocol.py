@@ -92,14 +92,15 @@ def test_commands_requests_and_intervals(link_and_client):
         link.begin_step(_snap(k))
     c.poll(0.2)
     got = [m for m in c.received if m.get_type() in ("LOCAL_POSITION_NED", "ATTITUDE", "NAMED_VALUE_FLOAT")]
-    assert [m.time_boot_ms for m in got if m.get_type() == "LOCAL_POSITION_NED"] == [50, 100]
+    # a stream of period P falls due at k = -vehicle_id mod P (vehicles of one process staggered)
+    assert [m.time_boot_ms for m in got if m.get_type() == "LOCAL_POSITION_NED"] == [10, 60]
     assert not any(m.get_type() == "ATTITUDE" for m in got)
     assert [m.time_boot_ms for m in got if m.get_type() == "NAMED_VALUE_FLOAT"] == [10 * k for k in range(1, 11)]
     assert all(m.name == "m_true" and m.value == np.float32(1.8) for m in got if m.get_type() == "NAMED_VALUE_FLOAT")
     assert not any(m.get_type() in ("SYSTEM_TIME", "HEARTBEAT") for m in c.received)  # 1 s streams: not yet
-    link.begin_step(_snap(100))  # t = 1 s
+    link.begin_step(_snap(96))  # the 1 s streams of vehicle 4: k = 96, 196, ...
     st = _got(c, "SYSTEM_TIME")
-    assert (st.time_unix_usec, st.time_boot_ms) == (LOCKSTEP_EPOCH_US + 1_000_000, 1000)
+    assert (st.time_unix_usec, st.time_boot_ms) == (LOCKSTEP_EPOCH_US + 960_000, 960)
     hb = _got(c, "HEARTBEAT")
     assert hb.base_mode & 128 and hb.custom_mode == 6 << 16
     ack = _pump(link, c, mav.command_long_encode(sysid, 1, 511, 0, 32, 0, 0, 0, 0, 0, 0))
