@@ -45,7 +45,6 @@ from fomuav_link.scenario import Scenario
 from fomuav_link.timebase import lockstep_dt_problem
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.px4_modes import Mode
-from fomuav_link.transport.safe_io import BackgroundWriter
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US, TlogWriter
 
 from .clock import CLOCK_KINDS, Clock, lag_summary, make_clock
@@ -162,7 +161,6 @@ class Emulator:
         self.status, self.status_message = ExitStatus.STOPPED, ""  # as far as known (summaries)
         self._stop = False
         self._all_armed_at: float | None = None  # wall time at which every vehicle was armed
-        self._state_writer = BackgroundWriter()  # the signing state, off the stepping thread
         self.vehicles: list[VehicleEndpoint] = []
         self.ground_z = sc.sitl.ground_z if sc.sitl.ground else None
         if self.ground_z is not None and not hasattr(plant, "restart"):
@@ -196,7 +194,6 @@ class Emulator:
                 peer_timeout=sc.sitl.peer_timeout,
                 max_peers=sc.sitl.max_peers,
                 signing_state=Path(config.log_dir) / f".vehicle_{vid}_signing.json",
-                state_writer=self._state_writer.submit,
                 signing_key=config.signing_key,
                 tlog=TlogWriter(Path(config.log_dir) / f"vehicle_{vid}.tlog"),
                 clock_us=self._clock_us,
@@ -242,7 +239,6 @@ class Emulator:
         """Open the endpoints, serve and step until stopped; always writes the logs."""
         status, message, error = ExitStatus.STOPPED, "", None
         with ExitStack() as stack:
-            stack.callback(self._state_writer.close)  # last: after the endpoints' final saves
             for link in self.vehicles:
                 stack.enter_context(link.ep)
             wake_r, wake_w = socket.socketpair()

@@ -43,9 +43,7 @@ else is dropped and counted in ``rejected`` under one of :data:`REJECT_REASONS`:
 
 With ``signing_state`` (a file; the emulator keeps one per vehicle in its log directory) the
 last timestamp of every signed stream is saved (:meth:`MavlinkEndpoint.save_signing_state`, at
-most once a second, and at close; through ``state_writer`` when given, e.g. a
-:class:`~fomuav_link.transport.safe_io.BackgroundWriter`'s ``submit``) and loaded at open: a
-restarted vehicle refuses frames
+most once a second, and at close) and loaded at open: a restarted vehicle refuses frames
 captured before the restart (their stamps are not newer than their stream's), instead of
 accepting anything up to 60 s old on a "new" stream.
 
@@ -172,9 +170,7 @@ class MavlinkEndpoint:
     endpoint) or None; ``clock_us`` a callable giving the tlog timestamp in us (default: wall
     clock); ``rcvbuf`` the socket receive buffer requested, bytes; ``max_peers`` live peers at
     most (a new address beyond them gets nothing sent and is counted in ``peers_refused``: one
-    HEARTBEAT from each of thousands of spoofed addresses cannot multiply the telemetry);
-    ``signing_state`` the file of the signed streams' last timestamps (module docstring),
-    written by ``state_writer(path, text)`` (default: at once, ``safe_io.write_text``). No I/O
+    HEARTBEAT from each of thousands of spoofed addresses cannot multiply the telemetry). No I/O
     before :meth:`open`.
     """
 
@@ -194,7 +190,6 @@ class MavlinkEndpoint:
         log_unsent: bool = False,
         max_peers: int = 16,
         signing_state: str | os.PathLike | None = None,
-        state_writer: Callable[[Path, str], object] | None = None,
     ):
         if not 1 <= system_id <= 255:
             raise ConfigError(f"system_id must be 1..255, got {system_id}")
@@ -208,7 +203,6 @@ class MavlinkEndpoint:
             raise ConfigError(f"max_peers must be >= 1, got {max_peers}")
         self.max_peers = int(max_peers)
         self.signing_state = Path(signing_state) if signing_state is not None and signing_key is not None else None
-        self.state_writer = state_writer
         self._saved_streams: dict[tuple[int, int, int], int] = {}
         self.system_id = system_id
         self.component_id = component_id
@@ -294,8 +288,7 @@ class MavlinkEndpoint:
         if self.signing_state is None or self._streams == self._saved_streams:
             return
         rows = [[*key, ts] for key, ts in sorted(self._streams.items())]
-        text = json.dumps({"streams": rows, "outgoing": self.mav.signing.timestamp}) + "\n"
-        (self.state_writer or write_text)(self.signing_state, text)
+        write_text(self.signing_state, json.dumps({"streams": rows, "outgoing": self.mav.signing.timestamp}) + "\n")
         self._saved_streams = dict(self._streams)
 
     def close(self) -> None:

@@ -7,11 +7,6 @@ Every file a process of a run writes in one piece (npz logs, JSON summaries) goe
 the old file (or none), never a torn one nor a ``.tmp``. Append-only logs (``.tlog``) are
 handled by :class:`~fomuav_link.transport.tlog.TlogWriter` (truncated back to the last whole record).
 
-Small files rewritten while a process steps (the signing state, every second) go through a
-:class:`BackgroundWriter`: the same atomic write on a worker thread, so that the file system's
-latency (0.5 ms median, up to 10 ms per file measured here on ext4, rename-over-existing) never
-stalls a realtime step; an error comes back as OutputError at the next submit or at close.
-
 A process that cannot write its output exits with :data:`EX_IOERR` (74, as in BSD's sysexits.h),
 so that ``fomuav run`` can tell an output failure from a crash even when the process's own log
 could not be written either, and ends the run with status ``io_error``.
@@ -21,22 +16,13 @@ from __future__ import annotations
 
 import errno
 import os
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
 from ..errors import OutputError
 
-__all__ = [
-    "EX_IOERR",
-    "IO_ERRNOS",
-    "atomic_write",
-    "write_text",
-    "BackgroundWriter",
-    "is_output_failure",
-    "describe_filesystem",
-]
+__all__ = ["EX_IOERR", "IO_ERRNOS", "atomic_write", "write_text", "is_output_failure", "describe_filesystem"]
 
 EX_IOERR = 74
 #: errnos that mean "the output cannot be written", not "a bug"
@@ -70,60 +56,6 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
     """:func:`atomic_write` of UTF-8 ``text``."""
     data = text.encode("utf-8")
     return atomic_write(path, lambda fh: fh.write(data))
-
-
-class BackgroundWriter:
-    """:func:`write_text` on one worker thread (started at the first :meth:`submit`): files are
-    written in submission order, and a path submitted again before its turn is written once,
-    with the newest text. The first OutputError is raised by the next :meth:`submit` and by
-    :meth:`close`, which writes what is pending and waits for it (idempotent)."""
-
-    def __init__(self):
-        self._pending: dict[Path, str] = {}
-        self._cv = threading.Condition()
-        self._thread: threading.Thread | None = None
-        self._closing = False
-        self.error: OutputError | None = None
-
-    def submit(self, path: str | os.PathLike, text: str) -> None:
-        """Queue ``text`` for ``path``; raises the first error of an earlier write."""
-        if self.error is not None:
-            raise self.error
-        with self._cv:
-            if self._closing:
-                write_text(path, text)  # closed: write in the caller's thread
-                return
-            self._pending[Path(path)] = text
-            if self._thread is None:
-                self._thread = threading.Thread(target=self._run, name="background-writer", daemon=True)
-                self._thread.start()
-            self._cv.notify()
-
-    def _run(self) -> None:
-        while True:
-            with self._cv:
-                while not self._pending and not self._closing:
-                    self._cv.wait()
-                if not self._pending:
-                    return
-                path = next(iter(self._pending))
-                text = self._pending.pop(path)
-            try:
-                write_text(path, text)
-            except OutputError as exc:
-                if self.error is None:
-                    self.error = exc
-
-    def close(self) -> None:
-        """Write everything pending, stop the worker; raises the first error of any write."""
-        with self._cv:
-            self._closing = True
-            self._cv.notify()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
-        if self.error is not None:
-            raise self.error
 
 
 def describe_filesystem(path: str | os.PathLike) -> str:
