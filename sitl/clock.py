@@ -12,7 +12,10 @@ whether to step ``k -> k+1`` now (:meth:`Clock.ready`). Times are wall seconds o
 - :class:`RealtimeClock`: step ``k -> k+1`` is due at ``t0 + (k+1) dt``; a step begun more than
   ``dt/10`` late counts as late, more than ``dt`` as a deadline miss (every step's lag is kept
   in ``lags``: :func:`lag_summary`); a vehicle whose newest setpoint is ``timeout`` simulated
-  seconds old enters the failsafe.
+  seconds old enters the failsafe. The loop is woken :data:`SPIN_SHARE` of a step before the
+  due time and polls its sockets until then: it is already on a CPU when the step falls due,
+  instead of waiting to be scheduled on a busy machine (4 interleaved pairs of idle Example 2
+  runs here: 4-11 % of the steps late with the lead, 5-52 % without; bench/RESULTS.md).
 
 What a clock needs of a vehicle is :class:`ClockVehicle` (``VehicleEndpoint`` provides it).
 """
@@ -27,7 +30,20 @@ from typing import Protocol
 from fomuav_link.kinds import CLOCK_KINDS
 from fomuav_link.transport.tlog import LOCKSTEP_EPOCH_US
 
-__all__ = ["Clock", "ClockVehicle", "LockstepClock", "RealtimeClock", "make_clock", "lag_summary", "CLOCK_KINDS"]
+__all__ = [
+    "Clock",
+    "ClockVehicle",
+    "LockstepClock",
+    "RealtimeClock",
+    "make_clock",
+    "lag_summary",
+    "CLOCK_KINDS",
+    "SPIN_SHARE",
+]
+
+#: share of a step by which the realtime loop wakes before the due time (then polls): dt/10,
+#: the lateness threshold itself; it costs the emulator up to a tenth of a core
+SPIN_SHARE = 0.1
 
 
 class ClockVehicle(Protocol):
@@ -122,7 +138,7 @@ class RealtimeClock:
         self._t0 = now
 
     def wake_at(self, k: int, vehicles: Sequence[ClockVehicle]) -> float:
-        return self._t0 + (k + 1) * self.dt
+        return self._t0 + (k + 1 - SPIN_SHARE) * self.dt  # early: see the module docstring
 
     def ready(self, k: int, vehicles: Sequence[ClockVehicle], now: float) -> bool:
         due = self._t0 + (k + 1) * self.dt

@@ -72,8 +72,8 @@ def test_realtime_is_due_on_the_wall_grid_and_counts_late_steps_and_misses():
     clock = RealtimeClock(0.01, [0.5])
     v = FakeVehicle()
     clock.start(0.0)
-    assert clock.wake_at(0, [v]) == pytest.approx(0.01)
-    assert not clock.ready(0, [v], 0.0099)
+    assert clock.wake_at(0, [v]) == pytest.approx(0.009)  # a tenth of a step early (SPIN_SHARE)
+    assert not clock.ready(0, [v], 0.0091) and not clock.ready(0, [v], 0.0099)  # then polls until due
     assert clock.ready(0, [v], 0.0101)  # 0.1 ms late: on time
     assert clock.ready(1, [v], 0.0225)  # 2.5 ms late: late, not a miss
     assert (clock.late_steps, clock.deadline_misses) == (1, 0)
