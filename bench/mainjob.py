@@ -29,7 +29,8 @@ from pathlib import Path
 
 HEADER = {
     "realtime": "| run | tree | status | start-up s | late share | miss share | ctrl skipped | lag p50 ms "
-    "| lag p99 ms | lag max ms | zenoh p99 ms | load |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    "| lag p99 ms | lag max ms | follower jitter p99 ms | zenoh p99 ms | load |"
+    "\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     "lockstep": "| run | tree | status | start-up s | real-time factor | load |\n|---|---|---|---:|---:|---:|",
 }
 
@@ -46,6 +47,7 @@ def one_run(python: str, clock: str, duration: float, out: Path) -> dict:
         "status": m["status"],
         "start_s": procs["start_s"],
         "rtf": totals.get("real_time_factor"),
+        "jitter_s": totals.get("step_jitter_s") or {},
         **(m.get("realtime") or {}),
     }
 
@@ -62,7 +64,7 @@ def row(i: int, label: str, clock: str, r: dict) -> str:
     return (
         f"{head} {100 * r['late_share']:.1f} % | {100 * r['miss_share']:.2f} % "
         f"| {r['controller_skipped_steps']} | {ms(lag, 'p50')} | {ms(lag, 'p99')} | {ms(lag, 'max')} "
-        f"| {ms(lat, 'p99')} | {os.getloadavg()[0]:.1f} |"
+        f"| {ms(r['jitter_s'], 'p99')} | {ms(lat, 'p99')} | {os.getloadavg()[0]:.1f} |"
     )
 
 
