@@ -12,7 +12,7 @@ Per control step ``k`` (``t_k = k dt``), lockstep clock::
     e, ev     network.containment_errors with the controller's leader sign
     u_c       make_controller(scenario, n=1).step(k, e, ev, x, v)
     send      the setpoint of step k (scenario.controller.setpoint kind) + the step's signals
-              (every SIGNALS_EVERY-th step, staggered by UAV: vehicle_client.due; in the same
+              (every SIGNALS_EVERY-th step, staggered by UAV: timebase.staggered; in the same
               datagram)
 
 At ``k = steps`` it reads the last telemetry, publishes it and computes ``e, ev`` (no control),
@@ -45,12 +45,12 @@ from fomuav_link.control import make_controller
 from fomuav_link.errors import ConfigError, NumericalError, ProcessLost, StepTimeout
 from fomuav_link.network import DelayedHistory, Topology, containment_errors, query_time
 from fomuav_link.scenario import Scenario
-from fomuav_link.timebase import delay_steps
+from fomuav_link.timebase import delay_steps, staggered
 from fomuav_link.transport.bus import STATE_DTYPE, BatchingPublisher, StateInbox, batch_size_for
 from fomuav_link.transport.safe_io import atomic_write
 
 from .process import StopRequested, outgoing_delays, receivers_of
-from .vehicle_client import SIGNALS_EVERY, VehicleAccess, due
+from .vehicle_client import SIGNALS_EVERY, VehicleAccess
 
 __all__ = ["FollowerStats", "Follower", "NeighbourFeed", "needed_step"]
 
@@ -354,7 +354,7 @@ class Follower:
                     u = out.u_c[i]
                     if not np.all(np.isfinite(u)):
                         raise NumericalError(f"follower {m.uav}: commanded force became non-finite at step {k}")
-                    if due(k, m.uav, self.signals_every):
+                    if staggered(k, m.uav, self.signals_every):
                         m.link.send_step(
                             k,
                             u,

@@ -17,7 +17,8 @@ busy-waiting) until that message is in and returns position and velocity in NEU,
 holding the float32 wire values exactly. :meth:`VehicleClient.send_setpoint` sends the step's
 setpoint, stamped with the same ``time_boot_ms``, and in the same UDP datagram the step's
 controller signals (DEBUG_VECT ``s``, ``e``, ``ev``, ``nn``, ``u_c`` and NAMED_VALUE_FLOAT
-``m_hat``; every :data:`SIGNALS_EVERY`-th step by default, at the steps :func:`due` gives), so
+``m_hat``; every :data:`SIGNALS_EVERY`-th step by default, staggered by UAV id:
+:func:`~fomuav_link.timebase.staggered`), so
 they land in the vehicle's .tlog at no extra wake-up. Both are hot messages of the fast codec (byte-identical to pymavlink, tested).
 """
 
@@ -30,7 +31,7 @@ from typing import Protocol
 import numpy as np
 
 from fomuav_link.errors import ConfigError, ProtocolError, TransportError
-from fomuav_link.timebase import step_of_time_boot_ms, time_boot_ms
+from fomuav_link.timebase import staggered, step_of_time_boot_ms, time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport import wire
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
@@ -38,7 +39,6 @@ from fomuav_link.transport.px4_modes import CUSTOM_MODE_FAILSAFE
 
 __all__ = [
     "SIGNALS_EVERY",
-    "due",
     "CONTROLLER_SYSID",
     "CONTROLLER_COMPID",
     "encode_debug_vect",
@@ -54,14 +54,6 @@ __all__ = [
 #: step its 6 extra frames a vehicle were the emulator's largest per-step cost (parse, CRC, log
 #: 60 frames a step for 10 vehicles). ``--signals-every 1`` restores every step.
 SIGNALS_EVERY = 10
-
-
-def due(k: int, uav: int, every: int) -> bool:
-    """Whether UAV ``uav`` sends its every-``every``-steps extras (signals, HEARTBEAT) at step ``k``:
-    at ``k = uav mod every`` and every ``every`` steps from there. Staggered by UAV so that one
-    emulator serving many vehicles does not get every controller's extras in the same step (in
-    real time that burst made the next step late); ``every = 0``: never."""
-    return every > 0 and k % every == uav % every
 
 
 CONTROLLER_SYSID = 255  # a ground-station id (tools that talk to a vehicle without a controller)
@@ -206,7 +198,7 @@ class VehicleClient:
 
     def heartbeat_frame(self, k: int) -> bytes:
         """A HEARTBEAT frame when step ``k`` is a whole second of simulated time, else b""."""
-        return self.ep.pack(self._heartbeat_msg()) if due(k, self.uav, self.heartbeat_every) else b""
+        return self.ep.pack(self._heartbeat_msg()) if staggered(k, self.uav, self.heartbeat_every) else b""
 
     def _note(self, r) -> None:
         if r.name == "STATUSTEXT":

@@ -47,6 +47,10 @@ from .kinds import (
 from .timebase import whole_ratio
 
 __all__ = [
+    "PX4_API_PORT",
+    "PX4_LOCAL_PORT",
+    "PX4_GCS_PORT",
+    "PX4_GCS_LOCAL_PORT",
     "Scenario",
     "ModelSpec",
     "ClockSpec",
@@ -391,6 +395,11 @@ class ControllerSpec:
         _require(self.nn.span > 0, f"{path}.nn.span", f"must be > 0, got {self.nn.span}")
 
 
+#: PX4 SITL's UDP ports (../shared/PX4-NOTES.md section 1): vehicle i sends to API_PORT + i
+#: from LOCAL_PORT + i; the GCS link is GCS_PORT from GCS_LOCAL_PORT + i
+PX4_API_PORT, PX4_LOCAL_PORT, PX4_GCS_PORT, PX4_GCS_LOCAL_PORT = 14540, 14580, 14550, 18570
+
+
 @dataclass(frozen=True)
 class SitlSpec:
     """Vehicle endpoints (system id i+1, component 1; docs/sitl.md).
@@ -413,15 +422,15 @@ class SitlSpec:
     ``signing_key`` gives a fixed key); ``max_peers``: live MAVLink peers a vehicle serves at most."""
 
     host: str = "127.0.0.1"
-    base_port: int = 14540
+    base_port: int = PX4_API_PORT
     transport: Literal["udp"] = "udp"
     ports: PortsKind = "px4"
     remote_host: str = "127.0.0.1"
-    api_port: int = 14540
-    local_port: int = 14580
+    api_port: int = PX4_API_PORT
+    local_port: int = PX4_LOCAL_PORT
     gcs: bool = True
-    gcs_port: int = 14550
-    gcs_local_port: int = 18570
+    gcs_port: int = PX4_GCS_PORT
+    gcs_local_port: int = PX4_GCS_LOCAL_PORT
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
     peer_timeout: float = 5.0
     signing_key: str = ""

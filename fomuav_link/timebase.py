@@ -20,6 +20,7 @@ __all__ = [
     "time_boot_ms",
     "step_of_time_boot_ms",
     "lockstep_dt_problem",
+    "staggered",
 ]
 
 RATIO_REL_TOL = 1e-9
@@ -55,6 +56,14 @@ def delay_steps(delay_s: float, dt: float) -> DelaySteps:
     if m is not None:
         return DelaySteps(m, True)
     return DelaySteps(math.floor(delay_s / dt), False)
+
+
+def staggered(k: int, phase: int, period: int) -> bool:
+    """Whether step ``k`` is one of the every-``period``-steps steps of a sender with ``phase``:
+    ``k = phase mod period`` (``period <= 0``: never). Senders that share a process or a receiver
+    take different phases (their ids), so that their periodic work does not all fall in one step
+    (in real time such a burst made the next step late)."""
+    return period > 0 and k % period == phase % period
 
 
 def time_boot_ms(k: int, dt: float) -> int:

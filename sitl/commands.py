@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fomuav_link.transport.px4_modes import mode_from_set_mode
+from fomuav_link.transport.px4_modes import MODE_BY_NAME, mode_from_set_mode
 
 from .telemetry import local_from_global
 
@@ -141,6 +141,5 @@ def execute(vehicle, r) -> CommandResult:
 
 
 def _mode(name: str):
-    from fomuav_link.transport.px4_modes import MODE_BY_NAME
 
     return MODE_BY_NAME[name]

@@ -41,7 +41,7 @@ import numpy as np
 from fomuav_link.errors import ConfigError, FMUError, NumericalError, OutputError
 from fomuav_link.kinds import PORTS_KINDS, START_KINDS
 from fomuav_link.model.plant import Plant
-from fomuav_link.scenario import Scenario
+from fomuav_link.scenario import PX4_API_PORT, PX4_GCS_PORT, PX4_LOCAL_PORT, Scenario
 from fomuav_link.timebase import lockstep_dt_problem
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint
 from fomuav_link.transport.px4_modes import Mode
@@ -75,7 +75,7 @@ class EmulatorConfig:
     vehicle_ids: tuple[int, ...]
     log_dir: Path
     host: str = "127.0.0.1"
-    base_port: int = 14540
+    base_port: int = PX4_API_PORT
     clock: str = "lockstep"
     steps: int = 0
     outs: tuple[tuple[str, int], ...] = ()
@@ -83,10 +83,10 @@ class EmulatorConfig:
     resend_interval: float = 0.2
     ports: str = "bind"
     remote_host: str = "127.0.0.1"
-    api_port: int = 14540
-    local_port: int = 14580
+    api_port: int = PX4_API_PORT
+    local_port: int = PX4_LOCAL_PORT
     gcs: bool = False
-    gcs_port: int = 14550
+    gcs_port: int = PX4_GCS_PORT
     start: str = "armed"
 
     def bind_of(self, vid: int) -> tuple[str, int]:

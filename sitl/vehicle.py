@@ -37,11 +37,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 from fomuav_link.control.autopilot import Autopilot, AutopilotLimits, TrackingSetpoint
 from fomuav_link.errors import report_internal
 from fomuav_link.scenario import AutopilotSpec, ControllerSpec
-from fomuav_link.timebase import time_boot_ms
+from fomuav_link.timebase import staggered, time_boot_ms
 from fomuav_link.transport import mavlink_codec as codec
 from fomuav_link.transport.mavlink_endpoint import MavlinkEndpoint, Received
 from fomuav_link.transport.message_kinds import is_control, message_kind
-from fomuav_link.transport.px4_modes import Mode, heartbeat_fields
+from fomuav_link.transport.px4_modes import Mode, heartbeat_fields, mode_from_set_mode
 
 from . import telemetry as tm
 from .commands import COMMAND_NAMES, execute
@@ -156,9 +156,9 @@ class VehicleEndpoint:
         #: steps between the telemetry datagrams of peers that only observe (10 Hz)
         self.observer_period = self._period(OBSERVER_INTERVAL_S)
         # periodic streams (and the observers' datagrams) of vehicle i fall due at k = -i mod
-        # period: one emulator's vehicles do not all pack their 1 Hz and 10 Hz messages in the same
-        # step (a burst that made the next realtime step late); vehicle 0 keeps k = 0, period, ...
-        self._phase = params.vehicle_id
+        # period (timebase.staggered): one emulator's vehicles do not all pack their 1 Hz and 10 Hz
+        # messages in the same step; vehicle 0 keeps k = 0, period, ...
+        self._phase = -params.vehicle_id
         self.setpoints_accepted = 0
         self.setpoints_replaced = 0
         self.failsafe_entries = 0
@@ -292,7 +292,6 @@ class VehicleEndpoint:
             self.ep.reject("wrong_target")
             return
         main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
-        from fomuav_link.transport.px4_modes import mode_from_set_mode
 
         mode = mode_from_set_mode(int(m.base_mode), float(main), float(sub))
         ok = mode is not None and self.flight.set_mode(mode)[0]
@@ -462,14 +461,14 @@ class VehicleEndpoint:
         ep = self.ep
         frames = []
         for mid, period in self.periods.items():
-            if period and (full or (k + self._phase) % period == 0):
+            if period and (full or staggered(k, self._phase, period)):
                 if mid == tm.MSG_HEARTBEAT:
                     self._last_heartbeat_wall = time.monotonic()
                 if mid in codec.HOT_MESSAGES:
                     frames.append(ep.pack_hot(mid, self._hot_values(mid)))
                 else:
                     frames.append(ep.pack(self.build(mid)))
-        ep.send_frames(frames, everyone=full or (k + self._phase) % self.observer_period == 0)
+        ep.send_frames(frames, everyone=full or staggered(k, self._phase, self.observer_period))
 
     def _hot_values(self, mid: int) -> tuple:
         s = self.snapshot
