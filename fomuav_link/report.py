@@ -26,7 +26,6 @@ from .metrics import (
     metric_value_text,
     missing_reasons,
 )
-from .plots import write_plots
 from .results import RunResult
 from .scenario import dump_scenario_toml
 
@@ -281,9 +280,12 @@ def write_run_directory(
     written.append(p)
     say("writing time series (timeseries.npz" + (", .csv)" if csv else ")"))
     written += result.save(d, csv=csv)
+    pngs = []
     if plots:
         say("writing plots")
-    pngs = write_plots(result, d, metrics) if plots else []
+        from .plots import write_plots  # matplotlib's import (~0.4 s) only for runs that plot
+
+        pngs = write_plots(result, d, metrics)
     written += pngs
     contract = result.info.get("plant_contract")
     if contract:

@@ -22,6 +22,7 @@ is a step).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import tomllib
@@ -708,8 +709,14 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
     raise TypeError(f"unsupported schema type {tp!r} at {path}")  # a bug in the schema, not user input
 
 
+@functools.cache
+def _schema_hints(cls: type) -> dict[str, Any]:
+    # the schema's string annotations, resolved once per class (a load builds ~180 tables)
+    return get_type_hints(cls)
+
+
 def _build(cls: type, data: dict, path: str) -> Any:
-    hints = get_type_hints(cls)
+    hints = _schema_hints(cls)
     known = {f.name: f for f in fields(cls)}
     # TOML cannot say "from"; links use sender/receiver but accept from/to as aliases.
     if cls is LinkSpec:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ._procenv import children_environment
 from .errors import ConfigError, FomuavError
 from .metrics import Metrics
 from .scenario import Scenario, parse_scenario, scenario_to_dict
@@ -315,7 +316,8 @@ def run_sweep(
         results = map(_run_point_star, tasks)
         pool = None
     else:
-        pool = multiprocessing.get_context("spawn").Pool(jobs)
+        with children_environment():  # the workers start here, and read it at their start
+            pool = multiprocessing.get_context("spawn").Pool(jobs)
         results = pool.imap_unordered(_run_point_star, tasks)
     try:
         for done, o in enumerate(results, start=1):

@@ -36,6 +36,7 @@ from fomuav_link.controllers.vehicle_client import SIGNALS_EVERY
 from fomuav_link.sitl.plants import parse_plant_spec
 
 from fomuav_link._cli_sim import add_fmu_arguments
+from fomuav_link._procenv import child_environment
 from fomuav_link.errors import ConfigError, OutputError, ProcessLost
 from fomuav_link.kinds import (
     CLOCK_KINDS,
@@ -395,7 +396,7 @@ def _run_keyed(
             policy=sc.run.on_process_loss,
             grace_s=_grace_s(sc),
             stall_s=opt.stall_s,
-            env=opt.env,
+            env=child_environment(opt.env),
             progress_uavs=sorted({sc.follower_ids[0], sc.follower_ids[-1]}),
             on_progress=lambda k: progress(k, steps),
         )

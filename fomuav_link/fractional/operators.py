@@ -81,6 +81,8 @@ Bad input (order, dt, shape, NaN/Inf samples) raises ConfigError naming it.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..errors import ConfigError
@@ -108,33 +110,47 @@ def make_rl_history(
     the interval, ``dt**b/dt R_m``, ``w phi_const``). Returns the backend and
     the (C,) lag-0 weights.
     """
-    scale = dt**order
-
-    def weights(m0: int, m1: int) -> np.ndarray:
-        if kind == "trapezoid":
-            A, B = trapezoid_weights(order, m0, m1)
-            return np.stack([scale * A, scale * B])
-        R = rectangle_weights(order, m0, m1)
-        return (scale * R if kind == "rectangle" else (scale / dt) * R)[None, :]
-
     if memory == "full":
-        hist: History = FullHistory(weights, 2 if kind == "trapezoid" else 1, shape)
-        return hist, weights(0, 1)[:, 0]
+        hist: History = FullHistory(
+            functools.partial(_weights, kind, order, dt), 2 if kind == "trapezoid" else 1, shape
+        )
+        return hist, _weights(kind, order, dt, 0, 1)[:, 0]
     if isinstance(memory, ShortMemory):
-        near = weights(0, memory.steps(dt))
+        near = _weights(kind, order, dt, 0, memory.steps(dt))
         return short_history(near, shape), near[:, 0]
+    near, decay, entry = _soe_coefficients(kind, order, dt, tol, horizon)
+    return SOEHistory(near, decay, entry, shape), near[:, 0]
+
+
+def _weights(kind: str, order: float, dt: float, m0: int, m1: int) -> np.ndarray:
+    """(C, m1 - m0) convolution weights of lags m0..m1-1 (see :func:`make_rl_history`)."""
+    scale = dt**order
+    if kind == "trapezoid":
+        A, B = trapezoid_weights(order, m0, m1)
+        return np.stack([scale * A, scale * B])
+    R = rectangle_weights(order, m0, m1)
+    return (scale * R if kind == "rectangle" else (scale / dt) * R)[None, :]
+
+
+@functools.lru_cache(maxsize=64)
+def _soe_coefficients(kind: str, order: float, dt: float, tol: float, horizon: float):
+    """(near weights, decays, entry weights) of an SOE history, read-only. Cached: a process
+    builds many operators of one order and step (each vehicle's plant, each follower's laws),
+    and the table is a pure function of these arguments (the same bits every time)."""
     table = build_soe(order, dt, horizon, tol)
     z = table.rates * dt
     damp = exp_libm(-z * table.n_near)
     if kind == "trapezoid":
         wd = table.weights * dt
-        C = np.stack([(wd * phi_start(z)) * damp, (wd * phi_end(z)) * damp])
+        entry = np.stack([(wd * phi_start(z)) * damp, (wd * phi_end(z)) * damp])
     elif kind == "rectangle":
-        C = (((table.weights * dt) * phi_const(z)) * damp)[None, :]
+        entry = (((table.weights * dt) * phi_const(z)) * damp)[None, :]
     else:
-        C = ((table.weights * phi_const(z)) * damp)[None, :]
-    near = weights(0, table.n_near)
-    return SOEHistory(near, exp_libm(-z), C, shape), near[:, 0]
+        entry = ((table.weights * phi_const(z)) * damp)[None, :]
+    out = (_weights(kind, order, dt, 0, table.n_near), exp_libm(-z), entry)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 class _KernelIO:

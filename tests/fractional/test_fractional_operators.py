@@ -178,3 +178,19 @@ def test_soe_update_is_bit_identical_to_the_documented_equations(b):
     ours = [float(op.step(a, bb)) for a, bb in inputs]
     ref = _documented_rl_update(b, dt, horizon, 1e-10, inputs)
     assert ours == ref
+
+
+def test_operators_of_one_order_share_one_read_only_soe_table():
+    """A process builds many operators of one order and step (a vehicle's plant, each law): the
+    SOE table is built once, shared read-only, and two such operators still step independently."""
+    from fomuav_link.fractional.operators import _soe_coefficients
+
+    _soe_coefficients.cache_clear()
+    a, b = RLIntegral(0.4, 0.01, (2, 3)), RLIntegral(0.4, 0.01, (2, 3))
+    assert _soe_coefficients.cache_info().misses == 1 and _soe_coefficients.cache_info().hits == 1
+    assert all(not arr.flags.writeable for arr in _soe_coefficients("trapezoid", 0.4, 0.01, 1e-10, 3600.0))
+    ra = [a.push(np.full((2, 3), float(k))) for k in range(30)]
+    rb = [b.push(np.full((2, 3), 1.0)) for _ in range(30)]
+    fresh = RLIntegral(0.4, 0.01, (2, 3))
+    assert np.array_equal(ra[-1], [fresh.push(np.full((2, 3), float(k))) for k in range(30)][-1])
+    assert not np.array_equal(ra[-1], rb[-1])

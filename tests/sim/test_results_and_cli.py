@@ -330,3 +330,19 @@ def test_docs_runs_md_lists_the_run_directory_from_run_files():
     begin = "<!-- run-files:begin (generated from fomuav_link.report.RUN_FILES) -->\n"
     table = text.split(begin, 1)[1].split("<!-- run-files:end -->", 1)[0]
     assert table == run_directory_markdown() + "\n"
+
+
+def test_a_run_directory_without_plots_does_not_import_matplotlib(tmp_path):
+    """matplotlib's import is ~0.4 s of CPU: a run written with plots=False (``--no-plots``, the
+    sweep's points) does not pay it. In a fresh interpreter, so that no other test imported it."""
+    code = (
+        "import sys\n"
+        "from fomuav_link.report import write_run_directory\n"
+        "from fomuav_link.scenario import apply_overrides, load_scenario\n"
+        "from fomuav_link.sim import simulate\n"
+        "res = simulate(apply_overrides(load_scenario('example1'), duration=0.5))\n"
+        f"write_run_directory(res, {str(tmp_path)!r}, plots=False)\n"
+        "assert 'matplotlib' not in sys.modules, 'matplotlib imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    assert (tmp_path / "report.md").exists()
