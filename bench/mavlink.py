@@ -105,8 +105,8 @@ def serve(args) -> int:
 
 
 def _free_base(n: int) -> int:
-    sys.path.insert(0, str(ROOT / "tests" / "sitl"))
-    from mavclient import free_port_block
+    sys.path.insert(0, str(ROOT / "tests"))
+    from _ports import free_port_block
 
     return free_port_block(n)
 

@@ -40,6 +40,7 @@ from .model.plant import FractionalPlant, Plant
 from .network import HistoryRing, Topology, build_slot_table, network_series, query_time, slot_containment_errors
 from .results import RunResult, RunStatus
 from .scenario import Scenario
+from .timebase import delay_steps
 from .transport.wire import setpoint_roundtrip, telemetry_roundtrip
 
 __all__ = ["simulate", "DIVERGENCE_LIMIT", "WIRES"]
@@ -52,7 +53,9 @@ ProgressFn = Callable[[int, int], None]
 
 class _SlotQuery:
     """``network.slot_states`` with one ``query_time`` call per distinct link delay instead of one
-    per slot (same function, same ring lookup, so the same bits)."""
+    per slot (same function, same ring lookup, so the same bits); when every delay is a whole
+    number of steps, the samples ``k - lag`` themselves (``HistoryRing.at_steps``, equal to the
+    interpolation at those times bit for bit)."""
 
     def __init__(self, table, dt: float):
         self.nf, self.width = table.sender.shape
@@ -60,10 +63,16 @@ class _SlotQuery:
         self.senders = table.sender.reshape(-1)
         self.delays, inverse = np.unique(table.delay_s.reshape(-1), return_inverse=True)
         self.inverse = inverse.reshape(-1)
+        lags = [delay_steps(float(d), dt) for d in self.delays]
+        exact = all(d.exact for d in lags)
+        self.lags = np.array([d.lag for d in lags], dtype=np.int64)[self.inverse] if exact else None
 
     def __call__(self, ring: HistoryRing, k: int) -> tuple[np.ndarray, np.ndarray]:
-        tq = np.array([query_time(k, self.dt, float(d)) for d in self.delays])[self.inverse]
-        x, v = ring.at(self.senders, tq)
+        if self.lags is not None:
+            x, v = ring.at_steps(self.senders, k - self.lags)
+        else:
+            tq = np.array([query_time(k, self.dt, float(d)) for d in self.delays])[self.inverse]
+            x, v = ring.at(self.senders, tq)
         return x.reshape(self.nf, self.width, 3), v.reshape(self.nf, self.width, 3)
 
 

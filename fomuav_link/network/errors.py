@@ -141,18 +141,25 @@ def slot_containment_errors(
         raise ConfigError(f"x_i, v_i: must have shape ({nf}, 3), got {x_i.shape}, {v_i.shape}")
     if np.shape(x_nb) != (nf, width, 3) or np.shape(v_nb) != (nf, width, 3):
         raise ConfigError(f"x_nb, v_nb: must have shape ({nf}, {width}, 3), got {np.shape(x_nb)}, {np.shape(v_nb)}")
-    e = np.zeros_like(x_i)
-    ev = np.zeros_like(v_i)
-    for s in range(width):
-        w = table.weight[:, s, None]
-        lead = table.is_leader[:, s, None]
-        ok = table.valid[:, s, None]
-        te = w * (x_i - x_nb[:, s])
-        tv = w * (v_i - v_nb[:, s])
+    # every slot's terms at once (the same elementwise operations), then the sums in slot order
+    w = table.weight[:, :, None]
+    te = w * (x_i[:, None, :] - x_nb)
+    tv = w * (v_i[:, None, :] - v_nb)
+    if table.is_leader.any():
+        lead = table.is_leader[:, :, None]
         te = np.where(lead, leader_sign * te, te)
         tv = np.where(lead, leader_sign * tv, tv)
-        e = np.where(ok, e + te, e)
-        ev = np.where(ok, ev + tv, ev)
+    e = np.zeros_like(x_i)
+    ev = np.zeros_like(v_i)
+    full = table.valid.all(axis=0)
+    for s in range(width):
+        if full[s]:
+            e = e + te[:, s]
+            ev = ev + tv[:, s]
+        else:
+            ok = table.valid[:, s, None]
+            e = np.where(ok, e + te[:, s], e)
+            ev = np.where(ok, ev + tv[:, s], ev)
     return ContainmentErrors(e, ev)
 
 

@@ -251,3 +251,26 @@ class HistoryRing:
         x = np.where(before[:, None], self._first_x[agents], x)
         v = np.where(before[:, None], self._first_v[agents], v)
         return x, v
+
+    def at_steps(self, agents, steps) -> tuple[np.ndarray, np.ndarray]:
+        """States of ``agents`` (M,) int rows at whole steps ``steps`` (M,) int: the samples
+        themselves (the first sample for steps at or before it), ``(x (M, 3), v (M, 3))``.
+
+        Equals ``at(agents, steps * dt)`` bit for bit (:func:`interpolate` returns the sample on a
+        sample time) without its interpolation: the simulator's query when every delay is a whole
+        number of steps (:func:`query_time`)."""
+        if self._newest is None or self._first_k is None:
+            raise UsageError("t: the history holds no sample yet")
+        agents = np.asarray(agents, dtype=np.intp)
+        steps = np.asarray(steps, dtype=np.int64)
+        if steps.max() > self._newest:
+            raise UsageError(f"steps: {int(steps.max())} is beyond the newest step {self._newest}")
+        before = steps <= self._first_k
+        if np.any(steps[~before] < self._newest - self._cap + 1):
+            raise UsageError(f"steps: a query reaches older than the ring holds ({self._cap} steps)")
+        slots = np.maximum(steps, self._first_k) % self._cap
+        x, v = self._x[slots, agents], self._v[slots, agents]
+        if before.any():
+            x = np.where(before[:, None], self._first_x[agents], x)
+            v = np.where(before[:, None], self._first_v[agents], v)
+        return x, v

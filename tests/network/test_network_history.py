@@ -119,3 +119,27 @@ def test_ring_buffer_is_bit_identical_to_delayed_history():
         ring.at([0], [(steps - 30) * dt])
     with pytest.raises(UsageError, match="consecutive"):
         ring.add(steps + 1, np.zeros((n, 3)), np.zeros((n, 3)))
+
+
+def test_ring_at_whole_steps_equals_the_interpolating_query_bit_for_bit():
+    """The simulator's fast query (every delay a whole number of steps) returns what ``at`` does
+    at those times, to the bit: before the first sample, on the newest, with signed zeros, and
+    with its errors for steps the ring does not hold."""
+    dt, n = 0.01, 4
+    rng = np.random.default_rng(7)
+    ring = HistoryRing(dt, 0.2, n)
+    for k in range(3, 60):
+        x = rng.normal(size=(n, 3))
+        x[0, 0] = -0.0
+        ring.add(k, x, rng.normal(size=(n, 3)))
+        agents = np.array([0, 1, 2, 3, 0, 2])
+        lags = np.array([0, 1, 2, 5, 7, 20])
+        steps = np.minimum(k - lags + np.array([0, 0, 0, 0, -100, 0]), k)
+        steps = np.maximum(steps, k - 19)
+        got = ring.at_steps(agents, steps)
+        want = ring.at(agents, np.array([query_time(k, dt, lag * dt) for lag in k - steps]))
+        assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want)), k
+    with pytest.raises(UsageError, match="beyond the newest"):
+        ring.at_steps([0], [60])
+    with pytest.raises(UsageError, match="older than the ring holds"):
+        ring.at_steps([0], [20])
