@@ -15,7 +15,10 @@ isolates the MAVLink and loop cost). Usage::
     python bench/mavlink.py [--steps 300] [--cases 1,12x1,1x12] [--plants null,python-sub1,python]
 
 Prints a markdown table: steps per second and wall ms per step (mean over the run, after 20
-warm-up steps) and the real-time factor at dt = 10 ms.
+warm-up steps), the median and p95 step, and the real-time factor at dt = 10 ms. With a real
+plant the driver's constant force does not hold the vehicles up, and once no vehicle holds the
+lockstep barrier (armed in OFFBOARD, not in failsafe) the emulator steps at the wall clock's
+10 ms: the mean and p95 of those rows include such steps; read the median.
 """
 
 from __future__ import annotations
@@ -153,6 +156,7 @@ def run_case(case: str, plant: str, steps: int, profile: str = "") -> dict:
         "steps": steps,
         "steps_per_s": 1.0 / float(per_step.mean()),
         "ms_per_step": 1e3 * float(per_step.mean()),
+        "median_ms": 1e3 * float(np.median(per_step)),
         "p95_ms": 1e3 * float(np.percentile(per_step, 95)),
         "rejected": summary["rejected_total"],
     }
@@ -218,14 +222,15 @@ def main(argv=None) -> int:
     if args.cmd == "serve":
         return serve(args)
     rows = []
-    print("| case | plant | steps/s | ms/step | p95 ms | x real time (dt 10 ms) |")
-    print("|---|---|---:|---:|---:|---:|")
+    print("| case | plant | steps/s | ms/step | median ms | p95 ms | x real time (dt 10 ms) |")
+    print("|---|---|---:|---:|---:|---:|---:|")
     for plant in args.plants.split(","):
         for case in args.cases.split(","):
             r = run_case(case, plant, args.steps)
             rows.append(r)
             print(
-                f"| {case} | {plant} | {r['steps_per_s']:.0f} | {r['ms_per_step']:.2f} | {r['p95_ms']:.2f} | "
+                f"| {case} | {plant} | {r['steps_per_s']:.0f} | {r['ms_per_step']:.2f} | {r['median_ms']:.2f} "
+                f"| {r['p95_ms']:.2f} | "
                 f"{r['steps_per_s'] * 0.01:.1f} |",
                 flush=True,
             )
