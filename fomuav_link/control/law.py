@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import ConfigError, UsageError
 from ..scenario import ControllerSpec
+from ._claw import CLawStep
 from .adaptation import FractionalAdaptiveLaw
 from .base import ControlOutput
 from .rbf import RBFBasis
@@ -110,6 +111,7 @@ class AdaptiveSlidingMode:
             self.basis, self.weights = None, None
         self._zeros = np.zeros((n, 3))
         self._k = 0
+        self._c: CLawStep | bool | None = None  # the C path, made at the first step (False: none)
 
     # ------------------------------------------------------------------ protocol
 
@@ -136,8 +138,15 @@ class AdaptiveSlidingMode:
         if k != self._k:
             raise UsageError(f"k: controller steps must come in order, expected {self._k}, got {k}")
         spec = self.spec
-        s = self.surface.step(e, ev)
         m_hat = self.m_hat
+        if self._c is None:
+            self._c = CLawStep.make(self) or False
+        fast = self._c.step(e, ev, m_hat) if self._c else None
+        if fast is not None:  # the same step in the C kernel, one call (control/_claw.py)
+            self._k = k + 1
+            u, s, nn = fast
+            return ControlOutput(u_c=u, s=s, m_hat=m_hat.copy(), nn=nn)
+        s = self.surface.step(e, ev)
         mcol = m_hat[:, None]
         u = -mcol * (spec.k1 * s + spec.k2 * switch(s, spec.switching, spec.phi))
         if self.nn_on:

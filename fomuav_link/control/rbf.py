@@ -4,7 +4,7 @@ The article approximates the lumped uncertainty by ``W^T Phi(.)`` without
 giving the basis (SPEC section 3.8). Here:
 
     z        = [e, ev] / span                               (n, 6), dimensionless
-    Phi_c(z) = exp(-||z - c_c||^2 / width^2),  c = 0..C-1   (n, C)
+    Phi_c(z) = exp(-||z - c_c||^2 / width^2),  c = 0..C-1   (n, C), libm's exp
     nn       = W^T Phi:   nn[:, j] = sum_c W[:, c, j] Phi[:, c]   (n, 3), N
 
 The weights are kept transposed, ``Wt`` of shape (n, 3, C) (``Wt[:, j, c] =
@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
+from ..fractional.kernels import exp_libm
 
 __all__ = ["halton_centres", "RBFBasis"]
 
@@ -84,7 +85,7 @@ class RBFBasis:
         z = np.concatenate((e, ev), axis=-1) / self.span  # (n, 6)
         d = z[:, None, :] - self.centres[None, :, :]  # (n, C, 6)
         d2 = np.sum(d * d, axis=-1)  # last-axis reduction, fixed length 6
-        return np.exp(-d2 * self._inv_w2)
+        return exp_libm(-d2 * self._inv_w2)  # libm's exp, as the law's C kernel's
 
     @staticmethod
     def combine(wt: np.ndarray, phi: np.ndarray) -> np.ndarray:

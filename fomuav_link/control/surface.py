@@ -16,14 +16,15 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..fractional import RLIntegral
+from ..fractional.kernels import pow_libm
 from ..kinds import SWITCHING_KINDS
 
 __all__ = ["sig", "switch", "SWITCHING_KINDS", "SlidingSurface"]
 
 
 def sig(e: np.ndarray, rho: float) -> np.ndarray:
-    """``sign(e) |e|^rho`` elementwise (0 at 0)."""
-    return np.sign(e) * np.abs(e) ** rho
+    """``sign(e) |e|^rho`` elementwise (0 at 0); the power is libm's, as the law's C kernel's."""
+    return np.sign(e) * pow_libm(np.abs(e), rho)
 
 
 def switch(s: np.ndarray, kind: str, phi: float) -> np.ndarray:

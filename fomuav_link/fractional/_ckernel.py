@@ -31,6 +31,7 @@ __all__ = [
     "Kernel",
     "FkSoe",
     "FkVehicle",
+    "FkLaw",
     "MAX_TERMS",
     "MAX_PAYLOAD",
     "kernel",
@@ -44,7 +45,7 @@ CSRC = Path(__file__).parent / "csrc"
 CONSTANTS_HEADER = CSRC / "fomuav_frac_constants.h"
 SOURCES = (CSRC / "fomuav_frac.c", CSRC / "fomuav_frac.h", CONSTANTS_HEADER)
 KERNEL_ENV = "FOMUAV_KERNEL"
-_VERSION = 1
+_VERSION = 2
 _log = logging.getLogger("fomuav_link.kernel")
 
 _p = ctypes.c_void_p
@@ -95,6 +96,36 @@ class FkVehicle(ctypes.Structure):
     ]
 
 
+class FkLaw(ctypes.Structure):
+    """``FkLaw`` of fomuav_frac.h: the containment law's gains, flags and state pointers."""
+
+    _fields_ = [
+        ("n", _i64),
+        ("C", _i64),
+        ("with_velocity", _i64),
+        ("boundary", _i64),
+        ("adapt_mass", _i64),
+        ("project", _i64),
+        *((name, _d) for name in "l1 l2 rho k1 k2 phi g span inv_w2 nn_coef mass_coef lower upper".split()),
+        ("surf", _p),
+        ("s_w0a", _d),
+        ("s_w0b", _d),
+        ("last_e", _p),
+        ("wts", _p),
+        ("w_w0a", _d),
+        ("w_w0b", _d),
+        ("w0", _p),
+        ("w", _p),
+        ("centres", _p),
+        ("mass", _p),
+        ("m_w0a", _d),
+        ("m_w0b", _d),
+        ("m0", _p),
+        ("m", _p),
+        ("scratch", _p),
+    ]
+
+
 class Kernel:
     """The loaded library: its functions with their C signatures (see fomuav_frac.h)."""
 
@@ -112,6 +143,8 @@ class Kernel:
             "fk_pairwise_sum": (_d, [_p, _i64]),
             "fk_plant_acc": (None, [_p, _i64, _d, _p, _i64, _i64, _d, _p, _p, _p, _p]),
             "fk_sizeof_vehicle": (_i64, []),
+            "fk_sizeof_law": (_i64, []),
+            "fk_law_step": (ctypes.c_int, [_p] * 11),
             "fk_full_lagged": (None, [_i64, _i64, _i64, _p, _i64, _i64, _i64, _p, _p, _p, _p]),
         }
         for name, (res, args) in sig.items():
@@ -186,7 +219,11 @@ def _build() -> tuple[Kernel | None, str]:
         k = Kernel(ctypes.CDLL(str(path)), path)
     except (OSError, AttributeError) as exc:
         return None, f"the C kernel {path} did not load: {exc}"
-    if k.version() != _VERSION or k.sizeof_vehicle() != ctypes.sizeof(FkVehicle):
+    if (
+        k.version() != _VERSION
+        or k.sizeof_vehicle() != ctypes.sizeof(FkVehicle)
+        or k.sizeof_law() != ctypes.sizeof(FkLaw)
+    ):
         return None, f"the C kernel {path} does not match this Python code (version {k.version()}, expected {_VERSION})"
     return k, f"C kernel {path}"
 

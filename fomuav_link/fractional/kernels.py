@@ -54,6 +54,7 @@ __all__ = [
     "phi_end",
     "phi_const",
     "exp_libm",
+    "pow_libm",
 ]
 
 _SERIES_FROM = 4
@@ -207,3 +208,10 @@ def phi_const(z: np.ndarray) -> np.ndarray:
 def exp_libm(x: np.ndarray) -> np.ndarray:
     """``exp`` elementwise through libm (``math.exp``), as the C code computes it."""
     return _M_EXP(np.asarray(x, dtype=float))
+
+
+def pow_libm(x: np.ndarray, y: float) -> np.ndarray:
+    """``x ** y`` elementwise through libm (``math.pow``, ``x >= 0``), as the C code computes it
+    (numpy's power differs from it in the last bit for ~5 % of arguments here, and takes
+    ``sqrt`` for ``y = 0.5``)."""
+    return _M_POW(np.asarray(x, dtype=float), float(y))

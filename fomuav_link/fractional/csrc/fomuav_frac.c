@@ -4,11 +4,13 @@
 #include <math.h>
 #include <string.h>
 
-#define FK_VERSION 1
+#define FK_VERSION 2
 
 int64_t fk_version(void) { return FK_VERSION; }
 
 int64_t fk_sizeof_vehicle(void) { return (int64_t)sizeof(FkVehicle); }
+
+int64_t fk_sizeof_law(void) { return (int64_t)sizeof(FkLaw); }
 
 /* S of samples [p_start, p_end) into out[0 ..): rows in order, each added to every sample (the
    order of the additions of one sample is that of the header; the inner loop is contiguous) */
@@ -218,4 +220,88 @@ void fk_full_lagged(int64_t C, int64_t P1, int64_t n, const double *rec, int64_t
             for (int64_t j = 0; j < n; j++) scratch[j] = r[j * sj] * W0[n - j]; /* record j has lag n - j */
         out[p] = fk_pairwise_sum(scratch, n);
     }
+}
+
+/* ------------------------------------------------------------------ the containment law */
+
+static double np_sign(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : (x == 0.0 ? 0.0 : x)); }
+
+static double np_clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* out = (w0a r + w0b r) + S over history h (the RL step of a held rate, not committed) */
+static void held_step(const FkSoe *h, double w0a, double w0b, const double *r, double *out) {
+    fk_soe_lagged(h, h->P, out);
+    for (int64_t p = 0; p < h->P; p++) out[p] = (w0a * r[p] + w0b * r[p]) + out[p];
+}
+
+static void commit_record(FkSoe *h, const double *a, const double *b) {
+    double *slot = fk_soe_slot(h);
+    memcpy(slot, a, (size_t)h->P * sizeof(double));
+    memcpy(slot + h->P, b, (size_t)h->P * sizeof(double));
+    fk_soe_commit(h);
+}
+
+int fk_law_step(const FkLaw *L, const double *e, const double *ev, double *u, double *s, double *nn, double *ie,
+                double *rate_w, double *w_next, double *rate_m, double *m_next) {
+    const int64_t n = L->n, P = 3 * n, C = L->C;
+    if (!all_finite(e, P) || !all_finite(ev, P)) return 1;
+    fk_soe_lagged(L->surf, P, ie);
+    for (int64_t p = 0; p < P; p++) ie[p] = (L->s_w0a * L->last_e[p] + L->s_w0b * e[p]) + ie[p];
+    for (int64_t p = 0; p < P; p++) {
+        const double sig = np_sign(e[p]) * pow(fabs(e[p]), L->rho);
+        double sp = (ie[p] + L->l1 * e[p]) + L->l2 * sig;
+        if (L->with_velocity) sp = ev[p] + sp;
+        s[p] = sp;
+        const double sw = L->boundary ? np_clip(sp / L->phi, -1.0, 1.0) : np_sign(sp);
+        u[p] = (-L->m[p / 3]) * ((L->k1 * sp) + (L->k2 * sw));
+    }
+    if (C > 0) {
+        double *z = L->scratch, *phi = L->scratch + 6;
+        for (int64_t i = 0; i < n; i++) {
+            for (int j = 0; j < 3; j++) {
+                z[j] = e[3 * i + j] / L->span;
+                z[3 + j] = ev[3 * i + j] / L->span;
+            }
+            for (int64_t c = 0; c < C; c++) {
+                double dd[6];
+                for (int j = 0; j < 6; j++) {
+                    const double d = z[j] - L->centres[6 * c + j];
+                    dd[j] = d * d;
+                }
+                phi[c] = exp((-fk_pairwise_sum(dd, 6)) * L->inv_w2);
+            }
+            for (int j = 0; j < 3; j++) {
+                const double *wr = L->w + (3 * i + j) * C;
+                double *rr = rate_w + (3 * i + j) * C;
+                for (int64_t c = 0; c < C; c++) rr[c] = wr[c] * phi[c]; /* the products, summed below */
+                nn[3 * i + j] = fk_pairwise_sum(rr, C);
+                u[3 * i + j] = u[3 * i + j] - nn[3 * i + j];
+                for (int64_t c = 0; c < C; c++) rr[c] = L->nn_coef * (s[3 * i + j] * phi[c]);
+            }
+        }
+        held_step(L->wts, L->w_w0a, L->w_w0b, rate_w, w_next);
+        for (int64_t q = 0; q < P * C; q++) w_next[q] = L->w0[q] + w_next[q];
+    } else {
+        for (int64_t p = 0; p < P; p++) nn[p] = 0.0;
+    }
+    for (int64_t i = 0; i < n; i++) u[3 * i + 2] = u[3 * i + 2] + L->m[i] * L->g;
+    if (L->adapt_mass) {
+        for (int64_t i = 0; i < n; i++) {
+            double r = L->mass_coef * s[3 * i + 2];
+            if (L->project && ((L->m[i] >= L->upper && r > 0.0) || (L->m[i] <= L->lower && r < 0.0))) r = 0.0;
+            rate_m[i] = r;
+        }
+        held_step(L->mass, L->m_w0a, L->m_w0b, rate_m, m_next);
+        for (int64_t i = 0; i < n; i++) {
+            m_next[i] = L->m0[i] + m_next[i];
+            if (L->project) m_next[i] = np_clip(m_next[i], L->lower, L->upper);
+        }
+    }
+    if (!all_finite(ie, P) || !all_finite(u, P) || !all_finite(s, P)) return 1;
+    if (C > 0 && !all_finite(w_next, P * C)) return 1;
+    if (L->adapt_mass && !all_finite(m_next, n)) return 1;
+    commit_record(L->surf, L->last_e, e);
+    if (C > 0) commit_record(L->wts, rate_w, rate_w);
+    if (L->adapt_mass) commit_record(L->mass, rate_m, rate_m);
+    return 0;
 }

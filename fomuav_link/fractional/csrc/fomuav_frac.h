@@ -101,4 +101,43 @@ double fk_pairwise_sum(const double *t, int64_t n);
 void fk_full_lagged(int64_t C, int64_t P1, int64_t n, const double *rec, int64_t sc, int64_t sp, int64_t sj,
                     const double *W0, const double *W1, double *scratch, double *out);
 
+/* ------------------------------------------------------------------ the containment law
+ * AdaptiveSlidingMode.step of fomuav_link/control/law.py for n followers, in its order of
+ * operations (surface.py, rbf.py, adaptation.py), one call a step. Per element (p over (n, 3)):
+ *   ie   = (s_w0a last + s_w0b e) + S_surf                    (I^(1-a) e, the RL step)
+ *   sig  = sign(e) pow(|e|, rho);  s = (ie + l1 e) + l2 sig;  s = ev + s if with_velocity
+ *   sw   = sign(s) | clip(s / phi, -1, 1);  u = (-m) ((k1 s) + (k2 sw))
+ *   NN   z = [e, ev] / span (6,); d2_c = pairwise_sum_j (z_j - c_cj)^2; phi_c = exp((-d2_c) inv_w2)
+ *        nn_j = pairwise_sum_c (W_jc phi_c); u = u - nn; r_jc = nn_coef (s_j phi_c)
+ *        W' = W0 + ((w_w0a r + w_w0b r) + S_w)
+ *   u_z  = u_z + m g
+ *   mass r = mass_coef s_z (0 where projected and pushing outward); m' = m0 + ((m_w0a r + m_w0b r)
+ *        + S_m), clipped to [lower, upper] when projected
+ * sign(0) = +0, sign(NaN) = NaN, clip keeps -0 and NaN (numpy's sign and clip); pow and exp are
+ * the C library's (the numpy reference calls them through Python's math). Nothing is committed
+ * unless every input and output is finite: fk_law_step then returns 1 and the caller takes the
+ * numpy path for that step (which raises or goes on exactly as it always does). */
+typedef struct {
+    int64_t n, C;                     /* followers; RBF centres (0: no NN term) */
+    int64_t with_velocity, boundary;  /* s leads with ev; switching: 0 sign, 1 boundary layer */
+    int64_t adapt_mass, project;      /* mass law on; projection onto [lower, upper] */
+    double l1, l2, rho, k1, k2, phi, g, span, inv_w2, nn_coef, mass_coef, lower, upper;
+    FkSoe *surf;                      /* I^(1-a) of e, P = 3n */
+    double s_w0a, s_w0b;
+    const double *last_e;             /* (n, 3) the previous e */
+    FkSoe *wts;                       /* I^a of the weight rates, P = 3 n C (NULL: no NN) */
+    double w_w0a, w_w0b;
+    const double *w0, *w;             /* (n, 3, C) y0 and the value W at t_k */
+    const double *centres;            /* (C, 6) */
+    FkSoe *mass;                      /* I^a of the mass rates, P = n (NULL: fixed mass) */
+    double m_w0a, m_w0b;
+    const double *m0, *m;             /* (n,) y0 and the value at t_k (the fixed mass without the law) */
+    double *scratch;                  /* 6 + C doubles */
+} FkLaw;
+
+int64_t fk_sizeof_law(void);
+/* Outputs: u, s, nn (n, 3); ie (n, 3); rate_w, w_next (n, 3, C); rate_m, m_next (n,). */
+int fk_law_step(const FkLaw *L, const double *e, const double *ev, double *u, double *s, double *nn, double *ie,
+                double *rate_w, double *w_next, double *rate_m, double *m_next);
+
 #endif
