@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -41,6 +42,11 @@ def row(n_uav: int, k: int, vp, duration: float) -> str:
     procs = len(run.supervision.outcomes)
     rtf = tot.get("real_time_factor")
     rtf_s = f"{rtf:.2f}" if isinstance(rtf, float) else "n/a"
+    if run.supervision.status != "completed":  # what went wrong, with the lost processes' last lines
+        lost = [o for o in run.supervision.outcomes if o.lost]
+        print(f"<!-- {n_uav} UAVs, K={k}: {run.supervision.message} -->", file=sys.stderr)
+        for o in lost:
+            print(f"<!-- lost {o.name}: {o.reason}; {' | '.join(o.log_tail[-4:])} -->", file=sys.stderr)
     return (
         f"| {n_uav} | {k} | {vp} | {procs} | {run.supervision.status} | {rtf_s} | {run.supervision.start_s:.1f} | "
         f"{wall:.1f} | {same} | {load0:.1f} / {os.getloadavg()[0]:.1f} |"
