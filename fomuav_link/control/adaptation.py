@@ -76,6 +76,17 @@ class FractionalAdaptiveLaw:
         self.value = y_next
         return y_next
 
+    @property
+    def integral(self) -> RLIntegral:
+        """The ``I^a`` integrator of the held rates (for the law's C step, control/_claw.py)."""
+        return self._integral
+
+    def stepped_elsewhere(self, rate: np.ndarray, y_next: np.ndarray) -> None:
+        """A kernel function took this law's step (``fk_law_step``: the projected ``rate`` held
+        over the step, ``y_next`` the clipped value it reached): keep both, as :meth:`step` would."""
+        self._integral.stepped_elsewhere(rate)
+        self.value = np.array(y_next, dtype=np.float64)
+
     def get_state(self) -> dict:
         return {"integral": self._integral.get_state(), "value": self.value.copy()}
 

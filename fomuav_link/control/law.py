@@ -14,7 +14,9 @@ values reached at t_k; the rates computed from ``s_k`` move them to t_{k+1}.
 
 What differs between ``ftag``, ``published`` and ``baseline`` is data: a
 :class:`LawVariant` (ftag.py, published.py, baseline.py say why each sign is
-what it is). All arithmetic is elementwise across followers.
+what it is). All arithmetic is elementwise across followers. Where its three fractional
+operators run on the C kernel, a step is one call of ``fk_law_step`` (control/_claw.py), to the
+bit the numpy code below.
 """
 
 from __future__ import annotations

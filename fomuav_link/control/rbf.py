@@ -76,6 +76,11 @@ class RBFBasis:
         self._inv_w2 = 1.0 / (self.width * self.width)
 
     @property
+    def inv_width2(self) -> float:
+        """``1 / width^2``, the factor of the exponent."""
+        return self._inv_w2
+
+    @property
     def size(self) -> int:
         """Number of basis functions C."""
         return self.centres.shape[0]

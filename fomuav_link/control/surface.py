@@ -70,6 +70,11 @@ class SlidingSurface:
         """Forget the error history (before step 0)."""
         self._integral.reset()
 
+    @property
+    def integral(self) -> RLIntegral:
+        """The ``I^(1-a)`` integrator of ``e`` (for the law's C step, control/_claw.py)."""
+        return self._integral
+
     def step(self, e: np.ndarray, ev: np.ndarray) -> np.ndarray:
         """s (n, 3) at this step, from e (n, 3) m and ev (n, 3) m/s^a; call once per step, in order."""
         ie = self._integral.push(e)

@@ -306,6 +306,24 @@ class RLIntegral(_Online):
             return x.copy() if self.order == 0.0 else np.zeros(self.shape)
         return self._step(self._last, x, None)
 
+    @property
+    def last(self) -> np.ndarray | None:
+        """The last sample (the end value of the last step), None before the first."""
+        return self._last
+
+    def kernel_view(self) -> tuple[int, float, float] | None:
+        """``(address of the FkSoe, w0a, w0b)`` when this operator steps on the C kernel with SOE
+        memory (a kernel function may then take its step, see :meth:`stepped_elsewhere`), else
+        None. The address is valid until the next ``reset`` or ``set_state``."""
+        ck = self._hist.c_kernel() if isinstance(self._hist, SOEHistory) else None
+        return None if ck is None else (ck[1], self._w0a, self._w0b)
+
+    def stepped_elsewhere(self, g_end: np.ndarray) -> None:
+        """A kernel function took this operator's step through :meth:`kernel_view` (it committed
+        the record ``(last, g_end)`` as ``fk_rl_step`` does): count it and keep ``g_end`` (copied)."""
+        self._n += 1
+        self._last = np.array(g_end, dtype=np.float64)
+
 
 class CaputoDerivative(_Online):
     """Online Caputo derivative ``D^order y`` by the L1 scheme (order 2-a).
