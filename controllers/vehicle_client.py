@@ -18,8 +18,8 @@ holding the float32 wire values exactly. :meth:`VehicleClient.send_setpoint` sen
 setpoint, stamped with the same ``time_boot_ms``, and in the same UDP datagram the step's
 controller signals (DEBUG_VECT ``s``, ``e``, ``ev``, ``nn``, ``u_c`` and NAMED_VALUE_FLOAT
 ``m_hat``; every :data:`SIGNALS_EVERY`-th step by default, staggered by UAV id:
-:func:`~fomuav_link.timebase.staggered`), so
-they land in the vehicle's .tlog at no extra wake-up. Both are hot messages of the fast codec (byte-identical to pymavlink, tested).
+:func:`~fomuav_link.timebase.staggered`), so they land in the vehicle's .tlog at no extra
+wake-up. Both are hot messages of the fast codec (byte-identical to pymavlink, tested).
 """
 
 from __future__ import annotations
@@ -54,7 +54,6 @@ __all__ = [
 #: step its 6 extra frames a vehicle were the emulator's largest per-step cost (parse, CRC, log
 #: 60 frames a step for 10 vehicles). ``--signals-every 1`` restores every step.
 SIGNALS_EVERY = 10
-
 
 CONTROLLER_SYSID = 255  # a ground-station id (tools that talk to a vehicle without a controller)
 CONTROLLER_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER

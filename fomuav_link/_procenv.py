@@ -31,8 +31,8 @@ def child_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
 def children_environment() -> Iterator[None]:
     """Within the block, ``os.environ`` is :func:`child_environment` (for process pools, which
     pass no environment of their own to the processes they spawn); restored after."""
-    added = [name for name in THREAD_COUNT_VARIABLES if name not in os.environ]
-    os.environ.update(dict.fromkeys(added, "1"))
+    added = {name: value for name, value in child_environment().items() if name not in os.environ}
+    os.environ.update(added)
     try:
         yield
     finally:

@@ -89,10 +89,10 @@ def execute(vehicle, r) -> CommandResult:
         ok, _ = fl.takeoff(alt)
         return CommandResult(ACCEPTED if ok else TEMPORARILY_REJECTED)
     if cmd == 21:
-        ok, _ = fl.set_mode(_mode("LAND"))
+        ok, _ = fl.set_mode(MODE_BY_NAME["LAND"])
         return CommandResult(ACCEPTED)
     if cmd == 20:
-        ok, _ = fl.set_mode(_mode("RTL"))
+        ok, _ = fl.set_mode(MODE_BY_NAME["RTL"])
         return CommandResult(ACCEPTED if ok else TEMPORARILY_REJECTED)
     if cmd == 176:
         if not math.isfinite(p[0]):
@@ -119,7 +119,7 @@ def execute(vehicle, r) -> CommandResult:
         if mission is None or not mission.valid:
             vehicle.status(2, "Mission start denied: no valid mission")
             return CommandResult(DENIED)
-        ok, _ = fl.set_mode(_mode("MISSION"))
+        ok, _ = fl.set_mode(MODE_BY_NAME["MISSION"])
         if ok and not fl.armed:
             ok, _ = fl.arm()
         return CommandResult(ACCEPTED if ok else TEMPORARILY_REJECTED)
@@ -138,8 +138,3 @@ def execute(vehicle, r) -> CommandResult:
     if cmd in _LEGACY_REQUESTS:
         return CommandResult(ACCEPTED, replies=[_LEGACY_REQUESTS[cmd]])
     return CommandResult(UNSUPPORTED)
-
-
-def _mode(name: str):
-
-    return MODE_BY_NAME[name]

@@ -1,6 +1,6 @@
 """What a SITL vehicle says about itself: telemetry streams, their rates, and small encoders.
 
-HEARTBEAT fields and PX4 modes are in :mod:`.modes`. Streams and default intervals (changed with
+HEARTBEAT fields and PX4 modes are in :mod:`fomuav_link.transport.px4_modes`. Streams and default intervals (changed with
 MAV_CMD_SET_MESSAGE_INTERVAL; intervals are rounded to whole control steps and counted in
 simulated time, phase-locked to ``k = 0``):
 

@@ -292,7 +292,6 @@ class VehicleEndpoint:
             self.ep.reject("wrong_target")
             return
         main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
-
         mode = mode_from_set_mode(int(m.base_mode), float(main), float(sub))
         ok = mode is not None and self.flight.set_mode(mode)[0]
         self.commands["set_mode"] += 1

@@ -25,7 +25,7 @@ class CLawStep:
     doc); :meth:`make` returns None where the law cannot take it."""
 
     def __init__(self, law, views: dict[str, tuple[int, float, float]]):
-        self.law, self.k = law, kernel()
+        self.law, self.kernel = law, kernel()
         n = law.n
         spec, var = law.spec, law.variant
         C = law.basis.size if law.nn_on else 0
@@ -105,7 +105,7 @@ class CLawStep:
         ev = np.ascontiguousarray(ev, dtype=np.float64)
         if e.shape != self.u.shape or ev.shape != self.u.shape:
             return None  # the numpy path names the bad shape
-        if self.k.law_step(self.ptr, e.ctypes.data, ev.ctypes.data, *self.args):
+        if self.kernel.law_step(self.ptr, e.ctypes.data, ev.ctypes.data, *self.args):
             return None
         surf.stepped_elsewhere(e)
         if self.C:

@@ -89,15 +89,24 @@ static int all_finite(const double *x, int64_t n) {
     return 1;
 }
 
-int fk_rl_step(FkSoe *h, double w0a, double w0b, const double *a, const double *b, double *out) {
-    const int64_t P = h->P;
-    fk_soe_lagged(h, P, out);
-    for (int64_t p = 0; p < P; p++) out[p] = (w0a * a[p] + w0b * b[p]) + out[p];
-    if (!all_finite(out, P)) return 1;
+/* out = (w0a a + w0b b) + S: the RL step's value, nothing committed */
+static void rl_out(const FkSoe *h, double w0a, double w0b, const double *a, const double *b, double *out) {
+    fk_soe_lagged(h, h->P, out);
+    for (int64_t p = 0; p < h->P; p++) out[p] = (w0a * a[p] + w0b * b[p]) + out[p];
+}
+
+/* record (a, b) of an RL step and commit it */
+static void commit_record(FkSoe *h, const double *a, const double *b) {
     double *slot = fk_soe_slot(h);
-    memcpy(slot, a, (size_t)P * sizeof(double));
-    memcpy(slot + P, b, (size_t)P * sizeof(double));
+    memcpy(slot, a, (size_t)h->P * sizeof(double));
+    memcpy(slot + h->P, b, (size_t)h->P * sizeof(double));
     fk_soe_commit(h);
+}
+
+int fk_rl_step(FkSoe *h, double w0a, double w0b, const double *a, const double *b, double *out) {
+    rl_out(h, w0a, w0b, a, b, out);
+    if (!all_finite(out, h->P)) return 1;
+    commit_record(h, a, b);
     return 0;
 }
 
@@ -228,25 +237,11 @@ static double np_sign(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : (x ==
 
 static double np_clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-/* out = (w0a r + w0b r) + S over history h (the RL step of a held rate, not committed) */
-static void held_step(const FkSoe *h, double w0a, double w0b, const double *r, double *out) {
-    fk_soe_lagged(h, h->P, out);
-    for (int64_t p = 0; p < h->P; p++) out[p] = (w0a * r[p] + w0b * r[p]) + out[p];
-}
-
-static void commit_record(FkSoe *h, const double *a, const double *b) {
-    double *slot = fk_soe_slot(h);
-    memcpy(slot, a, (size_t)h->P * sizeof(double));
-    memcpy(slot + h->P, b, (size_t)h->P * sizeof(double));
-    fk_soe_commit(h);
-}
-
 int fk_law_step(const FkLaw *L, const double *e, const double *ev, double *u, double *s, double *nn, double *ie,
                 double *rate_w, double *w_next, double *rate_m, double *m_next) {
     const int64_t n = L->n, P = 3 * n, C = L->C;
     if (!all_finite(e, P) || !all_finite(ev, P)) return 1;
-    fk_soe_lagged(L->surf, P, ie);
-    for (int64_t p = 0; p < P; p++) ie[p] = (L->s_w0a * L->last_e[p] + L->s_w0b * e[p]) + ie[p];
+    rl_out(L->surf, L->s_w0a, L->s_w0b, L->last_e, e, ie);
     for (int64_t p = 0; p < P; p++) {
         const double sig = np_sign(e[p]) * pow(fabs(e[p]), L->rho);
         double sp = (ie[p] + L->l1 * e[p]) + L->l2 * sig;
@@ -279,7 +274,7 @@ int fk_law_step(const FkLaw *L, const double *e, const double *ev, double *u, do
                 for (int64_t c = 0; c < C; c++) rr[c] = L->nn_coef * (s[3 * i + j] * phi[c]);
             }
         }
-        held_step(L->wts, L->w_w0a, L->w_w0b, rate_w, w_next);
+        rl_out(L->wts, L->w_w0a, L->w_w0b, rate_w, rate_w, w_next); /* a held rate */
         for (int64_t q = 0; q < P * C; q++) w_next[q] = L->w0[q] + w_next[q];
     } else {
         for (int64_t p = 0; p < P; p++) nn[p] = 0.0;
@@ -291,7 +286,7 @@ int fk_law_step(const FkLaw *L, const double *e, const double *ev, double *u, do
             if (L->project && ((L->m[i] >= L->upper && r > 0.0) || (L->m[i] <= L->lower && r < 0.0))) r = 0.0;
             rate_m[i] = r;
         }
-        held_step(L->mass, L->m_w0a, L->m_w0b, rate_m, m_next);
+        rl_out(L->mass, L->m_w0a, L->m_w0b, rate_m, rate_m, m_next);
         for (int64_t i = 0; i < n; i++) {
             m_next[i] = L->m0[i] + m_next[i];
             if (L->project) m_next[i] = np_clip(m_next[i], L->lower, L->upper);
